@@ -1,0 +1,31 @@
+"""hazard_sim: the hazard simulation engine of "Double Q-Learning for Citizen Relocation During
+Natural Hazards", as a plain Python library (no ROS import), plus thin ROS 2 nodes.
+
+The engine (``grid``, ``generator``, ``floods``, ``sensors``, ``world``, ``render``) needs numpy
+only; ``hazard_sim.env`` adds the Gymnasium environment (registered on import of this package
+when Gymnasium is installed); ``hazard_sim.nodes`` holds the ROS nodes.
+"""
+
+from .floods import FLOOD_TYPES, NEVER, FloodConfig
+from .generator import (BENCHMARK_SIZES, DENSITIES, BenchmarkMap, benchmark_map, benchmark_suite,
+                        generate_map)
+from .grid import FREE, HAZARD, OBSTACLE, GridMap, MapFormatError
+from .sensors import SONAR_DIRECTIONS, ObservationStation, SensorConfig
+from .world import (ACTION_NAMES, ACTIONS, N_ACTIONS, FullObservation, HazardWorld, Rewards,
+                    Status)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ACTIONS", "ACTION_NAMES", "BENCHMARK_SIZES", "BenchmarkMap", "DENSITIES", "FLOOD_TYPES",
+    "FREE", "FloodConfig", "FullObservation", "GridMap", "HAZARD", "HazardWorld",
+    "MapFormatError", "NEVER", "N_ACTIONS", "OBSTACLE", "ObservationStation", "Rewards",
+    "SONAR_DIRECTIONS", "SensorConfig", "Status", "benchmark_map", "benchmark_suite",
+    "generate_map",
+]
+
+try:  # register the Gymnasium environments when Gymnasium is there; the engine works without it
+    from . import env as _env  # noqa: F401
+except ImportError as _exc:  # pragma: no cover - exercised only without gymnasium
+    if "gymnasium" not in str(_exc):
+        raise

@@ -1,0 +1,181 @@
+"""Command-line tools of the engine: ``python -m hazard_sim <command>`` (or ``hazard_tool``).
+
+Commands:
+  generate   write a generated (or benchmark) map in the text format
+  show       print a map, optionally with a flood at a given tick
+  replay     run one episode with an engine policy, print it, write a GIF / PNG frames
+  figure     draw a map with each flood type side by side (the README picture)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import render
+from .floods import FLOOD_TYPES, FloodConfig
+from .generator import DENSITIES, benchmark_map, generate_map
+from .grid import GridMap, MapFormatError
+from .replay import flee_west, random_policy, run_episode, save_episode
+from .world import HazardWorld
+
+
+def _add_map_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--map", type=Path, help="a .map file (instead of a benchmark map)")
+    p.add_argument("--size", type=int, default=32, help="benchmark map size [cells] (default 32)")
+    p.add_argument("--density", choices=sorted(DENSITIES), default="sparse")
+    p.add_argument("--index", type=int, default=0, help="benchmark map index 0-9 (default 0)")
+
+
+def _load_map(args) -> GridMap:
+    if args.map is not None:
+        return GridMap.load(args.map)
+    return benchmark_map(args.size, args.density, args.index).map
+
+
+def _flood(args) -> FloodConfig:
+    extra = {}
+    for name in ("speed", "onset", "ping_rate", "max_radius"):
+        v = getattr(args, name, None)
+        if v is not None:
+            extra[name] = v
+    if getattr(args, "geodesic", False):
+        extra["spread"] = "geodesic"
+    return FloodConfig(kind=args.flood, **extra)
+
+
+def _add_flood_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--flood", default="A", choices=list(FLOOD_TYPES), help="flood type (default A)")
+    p.add_argument("--speed", type=float, help="dr or dd [cells/tick] (default per type)")
+    p.add_argument("--onset", type=int, help="calm ticks before the water starts")
+    p.add_argument("--ping-rate", type=float, help="E: new pings per tick (Poisson mean)")
+    p.add_argument("--max-radius", type=float, help="largest ping radius [cells]")
+    p.add_argument("--geodesic", action="store_true", help="water flows around obstacles")
+
+
+def cmd_generate(args) -> int:
+    if args.benchmark:
+        gmap = benchmark_map(args.size, args.density, args.index).map
+    else:
+        gmap = generate_map(args.size, args.height, args.density, seed=args.seed)
+    if args.output:
+        gmap.save(args.output)
+        print(f"wrote {args.output} ({gmap.width}x{gmap.height}, "
+              f"{gmap.obstacle_fraction():.0%} obstacles)")
+    else:
+        sys.stdout.write(gmap.to_text())
+    return 0
+
+
+def cmd_show(args) -> int:
+    gmap = _load_map(args)
+    world = HazardWorld(gmap, _flood(args), max_steps=max(1, args.tick))
+    world.reset(args.seed)
+    for _ in range(args.tick):
+        world.advance()
+    sys.stdout.write(render.world_ansi(world))
+    return 0
+
+
+def cmd_replay(args) -> int:
+    gmap = _load_map(args)
+    world = HazardWorld(gmap, _flood(args), max_steps=args.max_steps)
+    rng = np.random.default_rng(args.seed)
+    world.reset(rng)
+    policy = {"random": random_policy, "flee": flee_west}[args.policy](rng)
+    record = bool(args.gif or args.frames)
+    ep = run_episode(world, policy, record=record, cell=args.cell)
+    if not args.quiet:
+        sys.stdout.write(render.world_ansi(world))
+    print(f"{args.policy} policy, flood {world.flood.kind}: {ep.status.name} after {ep.ticks} ticks "
+          f"(start {ep.path[0]}, end {ep.path[-1]})")
+    if record:
+        for path in save_episode(ep, gif=args.gif, frames_dir=args.frames, fps=args.fps)[-1:]:
+            print(f"wrote {path}" + (f" and {len(ep.frames)} frames in {args.frames}" if args.frames else ""))
+    return 0
+
+
+def cmd_figure(args) -> int:
+    from PIL import Image, ImageDraw
+
+    gmap = _load_map(args)
+    cell = max(2, 256 // max(gmap.width, gmap.height))
+    rows = []
+    for spread in ("euclidean", "geodesic"):
+        panels = []
+        for kind in FLOOD_TYPES:
+            world = HazardWorld(gmap, FloodConfig(kind, spread=spread), max_steps=args.tick + 1)
+            world.reset(args.seed)
+            for _ in range(args.tick):
+                world.advance()
+            img = render.rgb(world.codes(), gmap.safe, cell=cell)
+            pad = np.full((img.shape[0] + 24, img.shape[1] + 8, 3), 255, np.uint8)
+            pad[20:20 + img.shape[0], 4:4 + img.shape[1]] = img
+            panel = Image.fromarray(pad)
+            ImageDraw.Draw(panel).text((6, 4), f"{kind}: {FLOOD_TYPES[kind]}, {spread}",
+                                       fill=(0, 0, 0))
+            panels.append(np.asarray(panel))
+        rows.append(np.concatenate(panels, axis=1))
+    render.save_png(np.concatenate(rows, axis=0), args.output)
+    print(f"wrote {args.output} (tick {args.tick})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m hazard_sim", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("generate", help="write a generated or benchmark map")
+    p.add_argument("--size", type=int, default=32, help="width [cells] (default 32)")
+    p.add_argument("--height", type=int, help="height [cells] (default: the width)")
+    p.add_argument("--density", choices=sorted(DENSITIES), default="sparse")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--benchmark", action="store_true", help="the benchmark map --index instead")
+    p.add_argument("--index", type=int, default=0)
+    p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("show", help="print a map (with a flood at --tick)")
+    _add_map_args(p)
+    _add_flood_args(p)
+    p.add_argument("--tick", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("replay", help="run one episode and write a GIF")
+    _add_map_args(p)
+    _add_flood_args(p)
+    p.add_argument("--policy", choices=("flee", "random"), default="flee")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-steps", type=int)
+    p.add_argument("--gif", type=Path)
+    p.add_argument("--frames", type=Path, help="folder for one PNG per tick")
+    p.add_argument("--fps", type=float, default=8.0)
+    p.add_argument("--cell", type=int, help="pixels per cell")
+    p.add_argument("--quiet", action="store_true", help="do not print the final grid")
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("figure", help="a map with each flood type, as one PNG")
+    _add_map_args(p)
+    p.add_argument("--tick", type=int, default=24)
+    p.add_argument("--seed", type=int, default=3)
+    p.add_argument("-o", "--output", type=Path, default=Path("floods.png"))
+    p.set_defaults(func=cmd_figure)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (MapFormatError, ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

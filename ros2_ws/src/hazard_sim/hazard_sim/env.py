@@ -1,0 +1,241 @@
+"""Gymnasium environment over :class:`hazard_sim.world.HazardWorld`.
+
+Registered on ``import hazard_sim``::
+
+    import gymnasium as gym
+    import hazard_sim  # noqa: F401  (registers the ids)
+    env = gym.make("HazardRelocation-v0", size=64, density="dense", flood="E")
+    obs, info = env.reset(seed=0)
+
+and one id per benchmark cell, ``HazardRelocation-{32,64,128}x{..}-{sparse,dense}-{A..E}-v0``.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import render as _render
+from .floods import FLOOD_TYPES, FloodConfig
+from .generator import BENCHMARK_MAPS_PER_DENSITY, BENCHMARK_SIZES, DENSITIES, benchmark_map
+from .grid import GridMap
+from .sensors import SensorConfig
+from .world import N_ACTIONS, HazardWorld, Rewards, Status
+
+PAIR_MODES = ("benchmark", "pool", "random")
+
+
+class HazardRelocationEnv(gym.Env):
+    """A segway robot carries a citizen from the east side of a flooding city to the safe zone
+    in the west, seeing only its own sensors.
+
+    ## Description
+    The report's hazard simulation engine: a ``size x size`` city grid (10 sparse and 10 dense
+    benchmark maps per size, or your own map), one of five floods spreading in real time
+    (A central ping, B top-right ping, C bottom-right ping, D linear front, E random pings).
+    The agent has no position: it sees an ``8 x 8`` proximity window, four sonar ranges and the
+    observation station's hazard-region vector.
+
+    ## Action Space
+    ``Discrete(8)``: the moves to the 8 neighbouring cells, clockwise from north
+    (0 N, 1 NE, 2 E, 3 SE, 4 S, 5 SW, 6 W, 7 NW). Blocked moves leave the agent in place.
+
+    ## Observation Space
+    ``Dict``:
+    * ``proximity``: ``Box(0, 2, (n, n), uint8)``, 0 free, 1 obstacle/off-map, 2 hazard; the
+      agent is at ``[n//2, n//2]`` (row, column), rows north to south.
+    * ``sonar``: ``Box(1, R, (4,), uint8)``, cells to the nearest obstacle/edge N, E, S, W.
+    * ``station``: ``Box(0, 2, (k*k,), uint8)``, per region 2 flooded, 1 flooding within the
+      forecast horizon, 0 clear; regions row-major from the north-west.
+
+    ``info["key"]`` is the same observation as compact ``bytes`` for tabular learners.
+
+    ## Rewards
+    1 on reaching the safe zone, 0 otherwise (``rewards=`` changes them; see ``Rewards``).
+
+    ## Starting State
+    Tick 0, no water yet. The (start, safe point) pair is drawn from the map's 100 standard
+    benchmark pairs (``pairs="benchmark"``), from its 1000-cell pools (``"pool"``), or from any
+    open start-strip and safe cell (``"random"``). ``reset(options=...)`` takes ``map_index``,
+    ``pair_index``, ``start`` and ``goal`` to fix them.
+
+    ## Episode End
+    Terminated: the agent reaches a safe-zone cell (success) or stands on a hazard cell
+    (the citizen is lost). Truncated: ``max_steps`` ticks (default ``2 * (w + h)``).
+
+    ## Arguments
+    ``size`` (int, any >= 8), ``density`` (``sparse``/``dense``), ``flood`` (letter or
+    ``FloodConfig``), ``flood_params`` (dict of ``FloodConfig`` fields), ``map_index`` (0-9;
+    ``None`` draws one per reset), ``map`` (a ``GridMap`` or a ``.map`` file path instead of the
+    benchmark), ``sensors`` (``SensorConfig`` or dict), ``rewards`` (``Rewards`` or dict),
+    ``max_steps``, ``pairs``, ``render_mode`` (``ansi``/``rgb_array``), ``cell_pixels``.
+
+    ## Registered Configurations
+    ``HazardRelocation-v0`` (all arguments free) and
+    ``HazardRelocation-{size}x{size}-{density}-{flood}-v0`` for sizes 32, 64, 128.
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}
+
+    def __init__(self, size: int = 32, density: str = "sparse", flood: str | FloodConfig = "A",
+                 *, flood_params: dict | None = None, map_index: int | None = None,
+                 map: GridMap | str | os.PathLike | None = None,
+                 sensors: SensorConfig | dict | None = None, rewards: Rewards | dict | None = None,
+                 max_steps: int | None = None, pairs: str = "benchmark",
+                 render_mode: str | None = None, cell_pixels: int | None = None) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                             f"got {render_mode!r}")
+        if pairs not in PAIR_MODES:
+            raise ValueError(f"pairs must be one of {PAIR_MODES}, got {pairs!r}")
+        self.render_mode = render_mode
+        self.pairs = pairs
+        if isinstance(flood, FloodConfig):
+            fc = flood.with_(**(flood_params or {}))
+        else:
+            fc = FloodConfig.from_dict({"kind": flood, **(flood_params or {})})
+        self.flood = fc
+        self.sensors = sensors if isinstance(sensors, SensorConfig) else \
+            SensorConfig.from_dict(sensors or {})
+        self.rewards = rewards if isinstance(rewards, Rewards) else Rewards.from_dict(rewards or {})
+        self._max_steps = max_steps
+
+        if map is not None:
+            self._custom = map if isinstance(map, GridMap) else GridMap.load(map)
+            self._n_maps = 1
+            if pairs != "random" and self._custom.start is None:
+                self.pairs = "random"
+            self.size = max(self._custom.width, self._custom.height)
+            self.density = self._custom.meta.get("density", "custom")
+        else:
+            self._custom = None
+            if density not in DENSITIES:
+                raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {density!r}")
+            if not isinstance(size, (int, np.integer)) or size < 8:
+                raise ValueError(f"size must be an int >= 8, got {size!r}")
+            self.size, self.density = int(size), density
+            self._n_maps = BENCHMARK_MAPS_PER_DENSITY
+        if map_index is not None and not 0 <= map_index < self._n_maps:
+            raise ValueError(f"map_index must be in [0, {self._n_maps - 1}] or None, got {map_index!r}")
+        self.map_index = map_index
+        self._worlds: dict[int, HazardWorld] = {}
+        self._bench: dict[int, Any] = {}
+        self.cell_pixels = cell_pixels
+        self._current = 0
+        self.world = self._world(map_index or 0)
+
+        n, k, r = self.sensors.window, self.sensors.regions, self.sensors.sonar_range
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self.observation_space = spaces.Dict({
+            "proximity": spaces.Box(0, 2, (n, n), np.uint8),
+            "sonar": spaces.Box(1, r, (4,), np.uint8),
+            "station": spaces.Box(0, 2, (k * k,), np.uint8),
+        })
+
+    # --- maps and worlds ---------------------------------------------------------------------
+    def _world(self, index: int) -> HazardWorld:
+        w = self._worlds.get(index)
+        if w is None:
+            if self._custom is not None:
+                gmap = self._custom
+            else:
+                self._bench[index] = benchmark_map(self.size, self.density, index)
+                gmap = self._bench[index].map
+            w = HazardWorld(gmap, self.flood, self.sensors, self.rewards, self._max_steps)
+            self._worlds[index] = w
+        return w
+
+    def _draw_pair(self, index: int, options: dict):
+        start, goal = options.get("start"), options.get("goal")
+        if start is not None and goal is not None:
+            return start, goal
+        bm = self._bench.get(index)
+        rng = self.np_random
+        if bm is not None and self.pairs == "benchmark":
+            j = options.get("pair_index")
+            if j is None:
+                j = int(rng.integers(len(bm.pairs)))
+            elif not 0 <= j < len(bm.pairs):
+                raise ValueError(f"pair_index must be in [0, {len(bm.pairs) - 1}], got {j!r}")
+            sx, sy, gx, gy = (int(v) for v in bm.pairs[j])
+            return start or (sx, sy), goal or (gx, gy)
+        if bm is not None and self.pairs == "pool":
+            s = bm.start_pool[rng.integers(len(bm.start_pool))]
+            g = bm.safe_pool[rng.integers(len(bm.safe_pool))]
+            return start or (int(s[0]), int(s[1])), goal or (int(g[0]), int(g[1]))
+        return start, goal  # the world draws what is missing
+
+    # --- gymnasium API -----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"map_index", "pair_index", "start", "goal"})
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; known: map_index, pair_index, "
+                             f"start, goal")
+        index = options.get("map_index", self.map_index)
+        if index is None:
+            index = int(self.np_random.integers(self._n_maps))
+        if not 0 <= index < self._n_maps:
+            raise ValueError(f"map_index must be in [0, {self._n_maps - 1}], got {index!r}")
+        self._current = index
+        self.world = self._world(index)
+        start, goal = self._draw_pair(index, options)
+        self.world.reset(self.np_random, start=start, goal=goal)
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if not (type(action) is int and 0 <= action < N_ACTIONS):  # fast path for plain ints
+            if not self.action_space.contains(action):
+                raise ValueError(f"action must be an int in [0, {N_ACTIONS - 1}], got {action!r}")
+            action = int(action)
+        reward, terminated, truncated = self.world.step(action)
+        return self._obs(), float(reward), terminated, truncated, self._info()
+
+    def _obs(self) -> dict:
+        w = self.world
+        return {"proximity": w.proximity().copy(), "sonar": w.sonar().copy(),
+                "station": w.station_vector().copy()}
+
+    def _info(self) -> dict:
+        w = self.world
+        return {"key": w.key(), "tick": w.tick, "status": w.status.name.lower(),
+                "blocked": w.blocked_last, "map_index": self._current,
+                "agent": w.agent, "goal": w.goal}  # agent/goal: ground truth, not observed
+
+    def render(self):
+        if self.render_mode == "ansi":
+            return _render.world_ansi(self.world)
+        if self.render_mode == "rgb_array":
+            return _render.world_rgb(self.world, self.cell_pixels)
+        return None
+
+    @property
+    def succeeded(self) -> bool:
+        return self.world.status == Status.SUCCEEDED
+
+
+ENV_ID = "HazardRelocation-v0"
+
+
+def _register() -> None:
+    from gymnasium.envs.registration import register, registry
+
+    entry = "hazard_sim.env:HazardRelocationEnv"
+    if ENV_ID not in registry:
+        register(id=ENV_ID, entry_point=entry)
+    for size in BENCHMARK_SIZES:
+        for density in DENSITIES:
+            for flood in FLOOD_TYPES:
+                env_id = f"HazardRelocation-{size}x{size}-{density}-{flood}-v0"
+                if env_id not in registry:
+                    register(id=env_id, entry_point=entry,
+                             kwargs={"size": size, "density": density, "flood": flood})
+
+
+_register()

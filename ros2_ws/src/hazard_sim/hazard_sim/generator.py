@@ -1,0 +1,195 @@
+"""Seeded city maps and the report's standard benchmark.
+
+A generated map is a city: rectangular *buildings* (blocks of ``@``) separated by streets at least
+one cell wide, plus scattered *debris* (single obstacle cells) that may narrow or block a street.
+
+============  =====================  ==================  =====================================
+density       obstacle fraction      building sides      debris (share of the obstacle budget)
+============  =====================  ==================  =====================================
+``sparse``    0.12 (+-0.02)          2 .. max(3, n/8)    20 %
+``dense``     0.30 (+-0.03)          2 .. max(3, n/8)    20 %
+============  =====================  ==================  =====================================
+
+(``n`` = the smaller side.) The ``edge`` leftmost columns are the safe zone (``S``) and the
+``edge`` rightmost columns are the start side, with ``edge = max(2, width // 16)`` by default;
+neither strip gets buildings, and the safe zone is open ground (debris may fall on the
+start strip). Free cells that the streets cannot reach
+(courtyards walled in by debris) are filled in, so **every free cell is 4-connected to every
+other**: any start cell has a free path to the safe zone, before the flood.
+
+The benchmark (:func:`benchmark_suite`): per size 10 sparse + 10 dense maps from fixed seeds, and
+per map a pool of 1000 start cells on the right strip, 1000 safe-point cells in the safe zone
+(drawn with replacement among the strip's free cells) and 100 (start, safe point) pairs drawn from
+the pools. Everything derives from ``numpy.random.SeedSequence`` (PCG64), so the same numbers
+give the same set on every machine; a test pins a fingerprint of it.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .grid import GridMap
+
+DENSITIES = {"sparse": 0.12, "dense": 0.30}
+DEBRIS_SHARE = 0.20
+BENCHMARK_SIZES = (32, 64, 128)
+BENCHMARK_MAPS_PER_DENSITY = 10
+POOL_SIZE = 1000
+PAIRS_PER_MAP = 100
+BENCHMARK_ENTROPY = 20_240_229  # root of every benchmark seed; changing it changes the benchmark
+MIN_SIZE = 8
+MAX_DEBRIS_ATTEMPTS = 20
+
+
+def default_edge(width: int) -> int:
+    """Width [cells] of the safe strip (left) and the start strip (right)."""
+    return max(2, width // 16)
+
+
+def _check_density(density: str) -> float:
+    if density not in DENSITIES:
+        raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {density!r}")
+    return DENSITIES[density]
+
+
+def generate_map(width: int, height: int | None = None, density: str = "sparse",
+                 seed: int | np.random.SeedSequence = 0, edge: int | None = None) -> GridMap:
+    """Generate a solvable city map of ``width`` x ``height`` (default square) cells.
+
+    ``seed`` is an int or a ``SeedSequence``; the same arguments always give the same map.
+    """
+    height = width if height is None else height
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, (int, np.integer)) or v < MIN_SIZE:
+            raise ValueError(f"{name} must be an int >= {MIN_SIZE}, got {v!r}")
+    width, height = int(width), int(height)
+    fraction = _check_density(density)
+    edge = default_edge(width) if edge is None else int(edge)
+    if not 1 <= edge <= width // 4:
+        raise ValueError(f"edge must be in [1, {width // 4}] for width {width}, got {edge}")
+    rng = np.random.default_rng(seed)
+
+    obst = np.zeros((height, width), bool)
+    budget = fraction * width * height
+    building_budget = budget * (1.0 - DEBRIS_SHARE)
+    smax = max(3, min(width, height) // 8)
+    x_lo, x_hi = edge + 1, width - edge - 1   # buildings stay off both strips (and 1 street)
+    placed = 0
+    for _ in range(200 * width * height // 64 + 1000):
+        if placed >= building_budget:
+            break
+        bw, bh = (int(v) for v in rng.integers(2, smax + 1, size=2))
+        if x_hi - x_lo < bw or height < bh:
+            continue
+        x0 = int(rng.integers(x_lo, x_hi - bw + 1))
+        y0 = int(rng.integers(0, height - bh + 1))
+        # keep a street of >= 1 free cell around every building
+        if obst[max(0, y0 - 1):y0 + bh + 1, max(0, x0 - 1):x0 + bw + 1].any():
+            continue
+        obst[y0:y0 + bh, x0:x0 + bw] = True
+        placed += bw * bh
+    safe = np.zeros_like(obst)
+    safe[:, :edge] = True  # the safe zone is open ground: debris falls only on the rest
+    n_debris = int(round(budget - placed))
+    candidates = np.flatnonzero(~obst & ~safe)
+    n_debris = max(0, min(n_debris, candidates.size // 2))
+    buildings = obst
+    for _attempt in range(MAX_DEBRIS_ATTEMPTS + 1):
+        obst = buildings.copy()
+        if _attempt < MAX_DEBRIS_ATTEMPTS:
+            obst.flat[rng.choice(candidates, size=n_debris, replace=False)] = True
+        # else: no debris; buildings alone always leave the streets connected
+        reach = reachable_4(~obst, np.argwhere(safe)[:, ::-1])
+        obst |= ~reach
+        if (~obst[:, width - edge:]).any():
+            break
+    meta = {"generator": "city-v1", "density": density, "width": str(width),
+            "height": str(height), "edge": str(edge)}
+    if isinstance(seed, (int, np.integer)):
+        meta["seed"] = str(int(seed))
+    return GridMap(obstacles=obst, safe=safe, meta=meta)
+
+
+def reachable_4(passable: np.ndarray, sources) -> np.ndarray:
+    """Cells 4-connected to any of ``sources`` (``(x, y)`` rows) through ``passable`` cells."""
+    h, w = passable.shape
+    pas = bytearray(passable.astype(np.uint8).ravel().tobytes())
+    seen = bytearray(h * w)
+    queue = deque()
+    for x, y in sources:
+        i = int(y) * w + int(x)
+        if pas[i] and not seen[i]:
+            seen[i] = 1
+            queue.append(i)
+    while queue:
+        i = queue.popleft()
+        x = i % w
+        for j, ok in ((i - w, i >= w), (i + w, i < (h - 1) * w), (i - 1, x > 0), (i + 1, x < w - 1)):
+            if ok and pas[j] and not seen[j]:
+                seen[j] = 1
+                queue.append(j)
+    return np.frombuffer(bytes(seen), dtype=np.uint8).reshape(h, w).astype(bool)
+
+
+@dataclass(frozen=True, eq=False)
+class BenchmarkMap:
+    """One benchmark map with its start/safe pools and its standard pairs.
+
+    ``start_pool`` and ``safe_pool`` are ``int16 (POOL_SIZE, 2)`` arrays of ``(x, y)`` cells;
+    ``pairs`` is ``int16 (PAIRS_PER_MAP, 4)``: ``(start_x, start_y, safe_x, safe_y)``.
+    """
+
+    size: int
+    density: str
+    index: int
+    map: GridMap
+    start_pool: np.ndarray
+    safe_pool: np.ndarray
+    pairs: np.ndarray
+
+    @property
+    def name(self) -> str:
+        return f"{self.size}x{self.size}-{self.density}-{self.index:02d}"
+
+
+def _benchmark_seed(size: int, density: str, index: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([BENCHMARK_ENTROPY, size, sorted(DENSITIES).index(density), index])
+
+
+def benchmark_map(size: int, density: str, index: int) -> BenchmarkMap:
+    """Map ``index`` (0-9) of the standard benchmark for ``size`` and ``density``."""
+    _check_density(density)
+    if not 0 <= index < BENCHMARK_MAPS_PER_DENSITY:
+        raise ValueError(f"benchmark map index must be in [0, {BENCHMARK_MAPS_PER_DENSITY - 1}], "
+                         f"got {index}")
+    return _benchmark_map(int(size), density, int(index))
+
+
+@lru_cache(maxsize=64)
+def _benchmark_map(size: int, density: str, index: int) -> BenchmarkMap:
+    map_seed, pool_seed = _benchmark_seed(size, density, index).spawn(2)
+    gmap = generate_map(size, size, density, seed=map_seed)
+    gmap = gmap.with_meta({"benchmark": f"{size}x{size}-{density}-{index:02d}"})
+    rng = np.random.default_rng(pool_seed)
+    edge = default_edge(size)
+    start_cells = np.argwhere(~gmap.obstacles[:, size - edge:])[:, ::-1] + (size - edge, 0)
+    safe_cells = np.argwhere(gmap.safe)[:, ::-1]
+    start_pool = start_cells[rng.integers(0, len(start_cells), POOL_SIZE)].astype(np.int16)
+    safe_pool = safe_cells[rng.integers(0, len(safe_cells), POOL_SIZE)].astype(np.int16)
+    si = rng.integers(0, POOL_SIZE, PAIRS_PER_MAP)
+    gi = rng.integers(0, POOL_SIZE, PAIRS_PER_MAP)
+    pairs = np.concatenate([start_pool[si], safe_pool[gi]], axis=1).astype(np.int16)
+    for arr in (start_pool, safe_pool, pairs):
+        arr.setflags(write=False)
+    for arr in (gmap.obstacles, gmap.safe, gmap.hazard):
+        arr.setflags(write=False)
+    return BenchmarkMap(size, density, index, gmap, start_pool, safe_pool, pairs)
+
+
+def benchmark_suite(size: int, densities=("sparse", "dense")) -> list[BenchmarkMap]:
+    """The 10 sparse + 10 dense benchmark maps for ``size`` (cached after the first call)."""
+    return [benchmark_map(size, d, i) for d in densities for i in range(BENCHMARK_MAPS_PER_DENSITY)]

@@ -1,0 +1,238 @@
+"""The grid map: cells, conventions and the plain-text map format.
+
+Conventions used everywhere in hazard_sim:
+
+* A map is ``width`` x ``height`` cells. Arrays are indexed ``a[y, x]``: ``x`` is the column,
+  0 at the west (left) edge; ``y`` is the row, 0 at the north (top) edge, as the text file reads.
+  A cell is always written as the tuple ``(x, y)``.
+* Cell codes (also the proximity sensor's values): ``FREE = 0``, ``OBSTACLE = 1``, ``HAZARD = 2``.
+* The safe zone is a set of free cells that never flood. The agent starts on the east (right)
+  side; the safe zone is on the west (left) side for generated maps.
+
+Text format (``.map`` files), one row of the grid per line, north first::
+
+    ; comment lines start with ';' (blank lines are ignored too)
+    ; a line "; key: value" is kept as metadata
+    S....@@@.....
+    S....@@@...R.
+    S............
+
+Symbols: ``.`` free, ``@`` obstacle, ``#`` hazard (flooded from tick 0, never recedes),
+``S`` safe-zone cell, ``R`` the robot's start cell (optional, at most one). These are the
+report's symbols (``@ . #``) plus ``S`` and ``R``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+FREE = 0
+OBSTACLE = 1
+HAZARD = 2
+
+SYMBOLS = {".": "free", "@": "obstacle", "#": "hazard", "S": "safe zone", "R": "robot start"}
+FORMAT_HEADER = "; hazard-relocation map v1"
+
+
+class MapFormatError(ValueError):
+    """A map file or string is not a valid map; the message names the line and column."""
+
+
+@dataclass(eq=False)
+class GridMap:
+    """A static city grid: obstacles, initial hazard, safe zone and an optional start cell.
+
+    ``obstacles``, ``hazard`` and ``safe`` are boolean arrays of shape ``(height, width)``.
+    ``start`` is ``(x, y)`` or ``None``. ``meta`` holds free-form string metadata (generator
+    seed, density, ...), saved as ``; key: value`` lines.
+    """
+
+    obstacles: np.ndarray
+    safe: np.ndarray
+    hazard: np.ndarray | None = None
+    start: tuple[int, int] | None = None
+    meta: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.obstacles = np.ascontiguousarray(self.obstacles, dtype=bool)
+        if self.obstacles.ndim != 2:
+            raise ValueError(f"obstacles must be a 2-D array, got shape {self.obstacles.shape}")
+        h, w = self.obstacles.shape
+        if w < 2 or h < 2:
+            raise ValueError(f"a map must be at least 2x2 cells, got {w}x{h}")
+        self.safe = np.ascontiguousarray(self.safe, dtype=bool)
+        self.hazard = (np.zeros((h, w), bool) if self.hazard is None
+                       else np.ascontiguousarray(self.hazard, dtype=bool))
+        for name in ("safe", "hazard"):
+            arr = getattr(self, name)
+            if arr.shape != (h, w):
+                raise ValueError(f"{name} has shape {arr.shape}, expected {(h, w)}")
+        if not self.safe.any():
+            raise ValueError("the map has no safe-zone cell")
+        clash = self.safe & (self.obstacles | self.hazard)
+        if clash.any():
+            y, x = np.argwhere(clash)[0]
+            raise ValueError(f"safe-zone cell ({x}, {y}) is also an obstacle or hazard")
+        self.hazard &= ~self.obstacles
+        if self.start is not None:
+            self.start = self.check_free(self.start, "start")
+        self.meta = {str(k): str(v) for k, v in dict(self.meta).items()}
+
+    @property
+    def width(self) -> int:
+        return self.obstacles.shape[1]
+
+    @property
+    def height(self) -> int:
+        return self.obstacles.shape[0]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(height, width)``, the shape of every per-cell array."""
+        return self.obstacles.shape
+
+    def in_bounds(self, cell: tuple[int, int]) -> bool:
+        x, y = cell
+        return 0 <= x < self.width and 0 <= y < self.height
+
+    def check_free(self, cell, what: str = "cell") -> tuple[int, int]:
+        """Return ``cell`` as an ``(x, y)`` int tuple, or raise naming it if it is not free."""
+        try:
+            x, y = (int(v) for v in cell)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what} must be an (x, y) pair of ints, got {cell!r}") from None
+        if not self.in_bounds((x, y)):
+            raise ValueError(f"{what} ({x}, {y}) is outside the {self.width}x{self.height} map")
+        if self.obstacles[y, x]:
+            raise ValueError(f"{what} ({x}, {y}) is an obstacle")
+        if self.hazard[y, x]:
+            raise ValueError(f"{what} ({x}, {y}) is a hazard cell")
+        return (x, y)
+
+    def codes(self) -> np.ndarray:
+        """The static cell codes, ``uint8 (height, width)``: FREE, OBSTACLE or HAZARD."""
+        out = self.obstacles.astype(np.uint8)
+        out[self.hazard] = HAZARD
+        return out
+
+    def obstacle_fraction(self) -> float:
+        return float(self.obstacles.mean())
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GridMap):
+            return NotImplemented
+        return (np.array_equal(self.obstacles, other.obstacles)
+                and np.array_equal(self.safe, other.safe)
+                and np.array_equal(self.hazard, other.hazard)
+                and self.start == other.start and self.meta == other.meta)
+
+    # --- text format -------------------------------------------------------------------------
+    def to_text(self) -> str:
+        """The map in the text format (see module docstring), ending with a newline."""
+        chars = np.full(self.shape, ".", dtype="<U1")
+        chars[self.obstacles] = "@"
+        chars[self.hazard] = "#"
+        chars[self.safe] = "S"
+        if self.start is not None:
+            chars[self.start[1], self.start[0]] = "R"
+        lines = [FORMAT_HEADER]
+        lines += [f"; {k}: {v}" for k, v in self.meta.items()]
+        lines += ["".join(row) for row in chars]
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_text(cls, text: str, source: str = "<string>") -> "GridMap":
+        """Parse the text format. Errors name ``source``, the line and the column (1-based)."""
+        rows: list[str] = []
+        row_lines: list[int] = []
+        meta: dict[str, str] = {}
+        for lineno, raw in enumerate(text.splitlines(), start=1):
+            line = raw.rstrip("\r\n").rstrip()
+            if not line.strip():
+                continue
+            if line.lstrip().startswith(";"):
+                body = line.lstrip()[1:].strip()
+                key, sep, value = body.partition(":")
+                if sep and key.strip() and " " not in key.strip():
+                    meta[key.strip()] = value.strip()
+                continue
+            rows.append(line)
+            row_lines.append(lineno)
+        if not rows:
+            raise MapFormatError(f"{source}: no map rows (only comments or blank lines)")
+        width = len(rows[0])
+        for line, lineno in zip(rows, row_lines):
+            if len(line) != width:
+                raise MapFormatError(
+                    f"{source}: line {lineno}: row has {len(line)} columns, expected {width} "
+                    f"(rows must all be the same length)")
+            for col, ch in enumerate(line, start=1):
+                if ch not in SYMBOLS:
+                    raise MapFormatError(
+                        f"{source}: line {lineno}, column {col}: unknown symbol {ch!r} "
+                        f"(expected one of {' '.join(SYMBOLS)})")
+        chars = np.array([list(r) for r in rows], dtype="<U1")
+        starts = np.argwhere(chars == "R")
+        if len(starts) > 1:
+            (y0, x0), (y1, x1) = starts[:2]
+            raise MapFormatError(
+                f"{source}: more than one start 'R' (line {row_lines[y0]}, column {x0 + 1} and "
+                f"line {row_lines[y1]}, column {x1 + 1})")
+        if not (chars == "S").any():
+            raise MapFormatError(f"{source}: no safe zone: the map needs at least one 'S' cell")
+        if len(rows) < 2 or width < 2:
+            raise MapFormatError(f"{source}: a map must be at least 2x2 cells, got {width}x{len(rows)}")
+        meta.pop("hazard-relocation", None)
+        start = None if len(starts) == 0 else (int(starts[0][1]), int(starts[0][0]))
+        return cls(obstacles=chars == "@", safe=chars == "S", hazard=chars == "#",
+                   start=start, meta=meta)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the text format atomically (a temporary file renamed over ``path``)."""
+        return atomic_write_text(path, self.to_text())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "GridMap":
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise MapFormatError(f"{path}: not a UTF-8 text map file ({exc})") from None
+        return cls.from_text(text, source=str(path))
+
+    def with_meta(self, extra: Mapping[str, object]) -> "GridMap":
+        return GridMap(self.obstacles, self.safe, self.hazard, self.start, {**self.meta, **extra})
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically: readers see the old file or the new, never half."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path

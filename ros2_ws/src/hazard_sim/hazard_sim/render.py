@@ -1,0 +1,109 @@
+"""Pictures of the world: text (the report's symbols), RGB arrays, PNG frames and GIFs.
+
+Text symbols: ``.`` free, ``@`` obstacle, ``#`` hazard, ``S`` safe zone, ``G`` the goal
+(safe point), ``R`` the robot. Colours: free light grey, obstacle dark grey, hazard blue, safe
+zone green, goal dark green, robot orange (the report's Figure 1 colours).
+
+Pillow is needed only for PNG/GIF files.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .grid import HAZARD, OBSTACLE, atomic_write_bytes
+
+PALETTE = np.array([
+    [236, 236, 236],  # 0 free
+    [70, 70, 78],     # 1 obstacle
+    [40, 110, 220],   # 2 hazard
+    [120, 200, 120],  # 3 safe zone
+    [30, 120, 50],    # 4 goal
+    [250, 140, 20],   # 5 robot
+], dtype=np.uint8)
+
+
+def _layers(codes: np.ndarray, safe: np.ndarray, agent, goal) -> np.ndarray:
+    lay = np.where(codes == OBSTACLE, 1, np.where(codes == HAZARD, 2, 0)).astype(np.uint8)
+    lay[safe] = 3
+    if goal is not None and goal[0] >= 0:
+        lay[goal[1], goal[0]] = 4
+    if agent is not None and agent[0] >= 0:
+        lay[agent[1], agent[0]] = 5
+    return lay
+
+
+def ansi(codes: np.ndarray, safe: np.ndarray, agent=None, goal=None) -> str:
+    """The grid as text, one row per line, north first (ends with a newline)."""
+    chars = np.array(list(".@#SGR"))[_layers(codes, safe, agent, goal)]
+    return "\n".join("".join(row) for row in chars) + "\n"
+
+
+def rgb(codes: np.ndarray, safe: np.ndarray, agent=None, goal=None, cell: int = 8) -> np.ndarray:
+    """The grid as ``uint8 (h*cell, w*cell, 3)``; the robot is drawn as a disc."""
+    lay = _layers(codes, safe, agent, None if goal is None else goal)
+    if agent is not None and agent[0] >= 0:
+        lay[agent[1], agent[0]] = 0 if codes[agent[1], agent[0]] != HAZARD else 2
+        if safe[agent[1], agent[0]]:
+            lay[agent[1], agent[0]] = 3
+    img = PALETTE[lay]
+    img = np.repeat(np.repeat(img, cell, axis=0), cell, axis=1)
+    if agent is not None and agent[0] >= 0:
+        yy, xx = np.mgrid[:cell, :cell]
+        c = (cell - 1) / 2
+        disc = (xx - c) ** 2 + (yy - c) ** 2 <= (max(cell, 2) / 2) ** 2 * 0.9
+        x, y = agent
+        img[y * cell:(y + 1) * cell, x * cell:(x + 1) * cell][disc] = PALETTE[5]
+    return img
+
+
+def default_cell(width: int, height: int) -> int:
+    """Pixels per cell so a map renders about 384 px wide (at least 2)."""
+    return max(2, 384 // max(width, height))
+
+
+def _pil():
+    try:
+        from PIL import Image
+    except ImportError as exc:  # pragma: no cover
+        raise ImportError("writing PNG/GIF files needs Pillow: pip install pillow") from exc
+    return Image
+
+
+def save_png(image: np.ndarray, path: str | os.PathLike) -> Path:
+    """Write an RGB array as a PNG file (atomically)."""
+    buf = io.BytesIO()
+    _pil().fromarray(np.asarray(image, np.uint8)).save(buf, format="PNG")
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def save_gif(frames: Sequence[np.ndarray] | Iterable[np.ndarray], path: str | os.PathLike,
+             fps: float = 8.0, hold_last: float = 1.5) -> Path:
+    """Write RGB frames as a looping animated GIF (atomically); the last frame is held
+    ``hold_last`` seconds."""
+    Image = _pil()
+    frames = [np.asarray(f, np.uint8) for f in frames]
+    if not frames:
+        raise ValueError("save_gif needs at least one frame")
+    ims = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for f in frames]
+    ms = max(20, int(round(1000 / fps)))
+    durations = [ms] * len(ims)
+    durations[-1] = max(ms, int(hold_last * 1000))
+    buf = io.BytesIO()
+    ims[0].save(buf, format="GIF", save_all=True, append_images=ims[1:], duration=durations,
+                loop=0, optimize=False, disposal=1)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def world_ansi(world) -> str:
+    return ansi(world.codes(), world.map.safe, world.agent, world.goal)
+
+
+def world_rgb(world, cell: int | None = None) -> np.ndarray:
+    cell = default_cell(world.map.width, world.map.height) if cell is None else cell
+    return rgb(world.codes(), world.map.safe, world.agent, world.goal, cell)

@@ -1,0 +1,146 @@
+"""The agent's sensors and the observation station.
+
+Proximity sensor
+    An ``n x n`` window ``F`` (default ``n = 8``) of cell codes around the agent: 0 free,
+    1 obstacle (cells off the map read 1), 2 hazard. ``F[i, j]`` is cell
+    ``(x - n//2 + j, y - n//2 + i)`` for the agent at ``(x, y)``, so the agent sits at
+    ``F[n//2, n//2]``: exactly centred for odd ``n``; for even ``n`` the window reaches ``n//2``
+    cells north/west and ``n//2 - 1`` cells south/east of the agent. The safe zone reads 0.
+
+Sonar
+    Four ranges, north, east, south, west (``SONAR_DIRECTIONS``): the distance [cells] from the
+    agent to the first obstacle cell or map edge in that direction, so 1 means blocked next door,
+    capped at ``max_range`` (``max_range`` means "nothing closer"). Sonar sees obstacles, not
+    water. Values are in ``1 .. max_range``.
+
+Observation station
+    Splits the map into a ``k x k`` partition (default 4 x 4 = 16 regions; region ``r = i * k + j``
+    for block row ``i`` from the north and block column ``j`` from the west; cell ``(x, y)`` is in
+    block ``(y * k // h, x * k // w)``; on a map narrower than ``k`` some regions are empty and
+    always read 0) and reports, per region, 2 if hazard is in it now, 1 if
+    hazard will reach it within ``forecast`` ticks, 0 otherwise. It reads the flood's arrival-time
+    field, has no noise, and says nothing about the agent's position.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_right
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .floods import NEVER
+
+SONAR_DIRECTIONS = ("north", "east", "south", "west")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """window: proximity window side [cells] (>= 1). sonar_range: sonar cap [cells] (1-255).
+    regions: station partition k (k x k regions, >= 1). forecast: station horizon [ticks] (>= 0).
+    """
+
+    window: int = 8
+    sonar_range: int = 8
+    regions: int = 4
+    forecast: int = 8
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("window", 1, 64), ("sonar_range", 1, 255),
+                             ("regions", 1, 64), ("forecast", 0, 10**6)):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or not lo <= v <= hi:
+                raise ValueError(f"sensor {name} must be an int in [{lo}, {hi}], got {v!r}")
+
+    @property
+    def key_size(self) -> int:
+        """Length [bytes] of the observation key: window cells + 4 sonar + k*k regions."""
+        return self.window ** 2 + 4 + self.regions ** 2
+
+    def to_dict(self) -> dict:
+        return {f.name: int(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SensorConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown sensor parameter(s) {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+
+def sonar_table(obstacles: np.ndarray, max_range: int) -> np.ndarray:
+    """Sonar readings for every cell: ``uint8 (h, w, 4)``, directions N, E, S, W."""
+    h, w = obstacles.shape
+    out = np.empty((h, w, 4), np.int32)
+    # north: run length of free cells above, +1
+    run = np.zeros(w, np.int32)
+    for y in range(h):
+        out[y, :, 0] = run + 1
+        run = np.where(obstacles[y], 0, run + 1)
+    run = np.zeros(w, np.int32)
+    for y in range(h - 1, -1, -1):
+        out[y, :, 2] = run + 1
+        run = np.where(obstacles[y], 0, run + 1)
+    run = np.zeros(h, np.int32)
+    for x in range(w):
+        out[:, x, 3] = run + 1
+        run = np.where(obstacles[:, x], 0, run + 1)
+    run = np.zeros(h, np.int32)
+    for x in range(w - 1, -1, -1):
+        out[:, x, 1] = run + 1
+        run = np.where(obstacles[:, x], 0, run + 1)
+    return np.minimum(out, max_range).astype(np.uint8)
+
+
+def region_bounds(n: int, k: int) -> list[tuple[int, int]]:
+    """Half-open index ranges of the ``k`` blocks along a side of ``n`` cells
+    (cell ``c`` is in block ``c * k // n``). With ``k > n`` some blocks are empty."""
+    starts = [-(-i * n // k) for i in range(k + 1)]  # ceil(i * n / k)
+    return [(starts[i], starts[i + 1]) for i in range(k)]
+
+
+class ObservationStation:
+    """The hazard-region vector from an arrival-time field (see module docstring).
+
+    ``prepare(arrival)`` once per field, then ``vector(t)`` per tick: ``uint8 (k*k,)``, one cached
+    array per interval between the ticks at which it changes.
+    """
+
+    def __init__(self, shape: tuple[int, int], regions: int = 4, forecast: int = 8) -> None:
+        h, w = shape
+        self.k = int(regions)
+        self.forecast = int(forecast)
+        self._rows = region_bounds(h, self.k)
+        self._cols = region_bounds(w, self.k)
+        self.first_arrival = np.full(self.k * self.k, NEVER, np.int64)
+        self._changes: list[int] = []
+        self._by_interval: dict[int, np.ndarray] = {}
+
+    def prepare(self, arrival: np.ndarray) -> None:
+        fa = np.array([arrival[r0:r1, c0:c1].min() if r1 > r0 and c1 > c0 else NEVER
+                       for r0, r1 in self._rows for c0, c1 in self._cols], dtype=np.int64)
+        self.first_arrival = fa
+        finite = fa[fa < NEVER]
+        # the vector is constant between consecutive change ticks: cache one per interval
+        self._changes = sorted(set((finite - self.forecast).tolist()) | set(finite.tolist()))
+        self._by_interval: dict[int, np.ndarray] = {}
+
+    def compute(self, t: int) -> np.ndarray:
+        """The vector at tick ``t``, computed afresh (no cache)."""
+        fa = self.first_arrival
+        return (fa <= t).astype(np.uint8) + (fa <= t + self.forecast)
+
+    def vector(self, t: int) -> np.ndarray:
+        """The vector at tick ``t`` (read-only, shared: copy to keep)."""
+        i = bisect_right(self._changes, t)
+        vec = self._by_interval.get(i)
+        if vec is None:
+            vec = self._by_interval[i] = self.compute(t)
+            vec.setflags(write=False)
+        return vec
+
+    def region_of(self, cell: tuple[int, int], shape: tuple[int, int]) -> int:
+        x, y = cell
+        h, w = shape
+        return (y * self.k // h) * self.k + (x * self.k // w)

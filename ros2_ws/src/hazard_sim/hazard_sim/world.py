@@ -1,0 +1,328 @@
+"""The hazard world: one agent carrying a citizen across a flooding city grid.
+
+Time advances in *ticks*. ``reset`` is tick 0; every ``step(action)`` moves the agent one cell
+(or leaves it in place when the move is blocked) and then advances the flood one tick. The ROS
+world node in real-time mode calls :meth:`HazardWorld.move` and :meth:`HazardWorld.advance`
+separately, on commands and on its timer.
+
+Actions are the 8 moves of the report's 3 x 3 mask, clockwise from north
+(``ACTION_NAMES``): 0 N ``(0, -1)``, 1 NE, 2 E ``(+1, 0)``, 3 SE, 4 S ``(0, +1)``, 5 SW, 6 W, 7 NW.
+A move is *blocked* (the agent stays) when the target is an obstacle or off the map, or when it
+is diagonal and both orthogonal neighbours it passes are obstacles (no squeezing between corners).
+
+Episode end
+    success: the agent is on a safe-zone cell (``status == SUCCEEDED``).
+    failure: the agent is on a hazard cell, moved into it or flooded under it (``FAILED``).
+    truncation: ``max_steps`` ticks passed without either (``TIMED_OUT``); default
+    ``2 * (width + height)``.
+
+Rewards (:class:`Rewards`, all configurable): ``success`` (1) on reaching safety, ``failure``
+(0) when the citizen is lost, ``step`` (0) on every other step plus ``blocked`` (0) when the move
+was blocked, and ``timeout`` (0) on truncation. The defaults stay in [0, 1], as the report's
+bounded Q-learning needs; with them the return of an episode is 1 for a rescue and 0 otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from enum import IntEnum
+
+import numpy as np
+
+from .floods import NEVER, FloodConfig
+from .generator import default_edge
+from .grid import FREE, HAZARD, OBSTACLE, GridMap
+from .sensors import ObservationStation, SensorConfig, sonar_table
+
+ACTIONS = ((0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1))
+ACTION_NAMES = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
+N_ACTIONS = len(ACTIONS)
+
+
+class Status(IntEnum):
+    """Where an episode stands. Values match ``hazard_msgs/EpisodeOutcome``."""
+
+    RUNNING = 0
+    SUCCEEDED = 1
+    FAILED = 2
+    TIMED_OUT = 3
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """Reward per event (see module docstring). Any finite floats; keep them in [0, 1] for the
+    bounded learner."""
+
+    success: float = 1.0
+    failure: float = 0.0
+    step: float = 0.0
+    blocked: float = 0.0
+    timeout: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"reward {f.name} must be a finite number, got {v!r}")
+
+    @property
+    def bounded(self) -> bool:
+        return all(0.0 <= getattr(self, f.name) <= 1.0 for f in fields(self))
+
+    def to_dict(self) -> dict:
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Rewards":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown reward name(s) {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class FullObservation:
+    """What a planner with working sensors sees (the report's deterministic Action phase).
+
+    codes: ``uint8 (h, w)`` FREE/OBSTACLE/HAZARD now. arrival: ``int32 (h, w)`` flood arrival
+    ticks (``NEVER`` = never) when a forecast is given, else ``None``. safe: ``bool (h, w)``.
+    agent, goal: ``(x, y)`` cells; goal is the chosen safe point. tick: the current tick.
+    """
+
+    codes: np.ndarray
+    arrival: np.ndarray | None
+    safe: np.ndarray
+    agent: tuple[int, int]
+    goal: tuple[int, int]
+    tick: int
+
+
+class HazardWorld:
+    """The simulation core: a map, a flood, the agent and its sensors. No ROS, no Gymnasium.
+
+    Build once per map and flood, then ``reset`` per episode. Observations are views into the
+    world's own arrays: copy them to keep them past the next step.
+    """
+
+    def __init__(self, gmap: GridMap, flood: FloodConfig | None = None,
+                 sensors: SensorConfig | None = None, rewards: Rewards | None = None,
+                 max_steps: int | None = None) -> None:
+        self.map = gmap
+        self.flood = flood if flood is not None else FloodConfig()
+        self.sensors = sensors if sensors is not None else SensorConfig()
+        self.rewards = rewards if rewards is not None else Rewards()
+        h, w = gmap.shape
+        if max_steps is None:
+            max_steps = 2 * (w + h)
+        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) \
+                or not 1 <= max_steps <= 10**7:
+            raise ValueError(f"max_steps must be an int in [1, 10000000], got {max_steps!r}")
+        self.max_steps = int(max_steps)
+
+        n = self.sensors.window
+        self._n = n
+        self._half = n // 2
+        p = self._pad = n + 1
+        self._W = w + 2 * p
+        static = np.full((h + 2 * p, w + 2 * p), OBSTACLE, np.uint8)
+        static[p:p + h, p:p + w] = gmap.codes()
+        self._static_code = static
+        self._code = static.copy()
+        self._code_flat = self._code.reshape(-1)
+        self._interior = self._code[p:p + h, p:p + w]
+        blocked = np.ones_like(static)
+        blocked[p:p + h, p:p + w] = gmap.obstacles
+        self._blocked = bytearray(blocked.tobytes())
+        safe = np.zeros_like(static)
+        safe[p:p + h, p:p + w] = gmap.safe
+        self._safe = bytearray(safe.tobytes())
+        yy, xx = np.mgrid[:h, :w]
+        self._pad_index = ((yy + p) * self._W + (xx + p)).ravel()
+        self._sonar = sonar_table(gmap.obstacles, self.sensors.sonar_range)
+        self._sonar_bytes = [row.tobytes() for row in self._sonar.reshape(-1, 4)]
+        self._moves = tuple((dx, dy, dy * self._W + dx, dx, dy * self._W) for dx, dy in ACTIONS)
+        self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
+        self._start_cells = self._default_start_cells()
+        self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
+        self.arrival = np.full(gmap.shape, NEVER, np.int32)
+        self.tick = 0
+        self.status = Status.RUNNING
+        self.blocked_last = False
+        self._x = self._y = -1
+        self._i = -1
+        self.goal = (-1, -1)
+        self._ends: list[int] = []
+        self._order_pad = np.empty(0, np.int64)
+        self._field_cached = False
+
+    # --- episode -----------------------------------------------------------------------------
+    def _default_start_cells(self) -> np.ndarray:
+        gm = self.map
+        open_ = ~(gm.obstacles | gm.hazard | gm.safe)
+        edge = default_edge(gm.width)
+        strip = open_.copy()
+        strip[:, : gm.width - edge] = False
+        cells = np.argwhere(strip if strip.any() else open_)[:, ::-1]
+        return cells
+
+    def reset(self, rng: np.random.Generator | int | None = None, start=None, goal=None,
+              arrival: np.ndarray | None = None) -> None:
+        """Start an episode at tick 0.
+
+        rng: generator (or seed) for the flood's randomness and for any cell not given.
+        start: the agent's cell; default the map's ``R`` cell, else a random open cell of the
+        right-hand strip. goal: the safe point a planner heads for (any safe-zone cell counts as
+        success); default a random safe cell. arrival: a precomputed arrival field to reuse.
+        """
+        if not isinstance(rng, np.random.Generator):
+            rng = np.random.default_rng(rng)
+        gm = self.map
+        if start is None:
+            start = gm.start if gm.start is not None else \
+                tuple(int(v) for v in self._start_cells[rng.integers(len(self._start_cells))])
+        start = gm.check_free(start, "start")
+        if gm.safe[start[1], start[0]]:
+            raise ValueError(f"start {start} is in the safe zone")
+        if goal is None:
+            goal = tuple(int(v) for v in self._safe_cells[rng.integers(len(self._safe_cells))])
+        goal = gm.check_free(goal, "goal")
+        if not gm.safe[goal[1], goal[0]]:
+            raise ValueError(f"goal {goal} is not a safe-zone cell")
+
+        if arrival is not None:
+            if arrival.shape != gm.shape:
+                raise ValueError(f"arrival field has shape {arrival.shape}, expected {gm.shape}")
+            self._prepare_field(np.asarray(arrival, np.int32))
+        elif self.flood.kind == "E" or self._field_cached is not True:
+            # A-D depend on nothing random: compute once per world, reuse every episode
+            self._prepare_field(self.flood.arrival(gm, rng, horizon=self.max_steps))
+            self._field_cached = self.flood.kind != "E"
+        np.copyto(self._code, self._static_code)
+        self._code_flat[self._order_pad[: self._ends[0]]] = HAZARD
+
+        self.tick = 0
+        self.status = Status.RUNNING
+        self.blocked_last = False
+        self._x, self._y = start
+        self._i = (start[1] + self._pad) * self._W + start[0] + self._pad
+        self.goal = goal
+        if self.arrival[start[1], start[0]] <= 0:  # pragma: no cover - check_free refuses it
+            raise ValueError(f"start {start} is flooded at tick 0")
+
+    def _prepare_field(self, arrival: np.ndarray) -> None:
+        """Index the cells by arrival tick, so a tick floods its cells in one assignment."""
+        self.arrival = arrival
+        self._field_cached = False
+        flat = arrival.ravel()
+        finite = np.flatnonzero(flat <= self.max_steps)
+        keys = flat[finite]
+        if self.max_steps < 65535:
+            keys = keys.astype(np.uint16)  # numpy's stable sort is a radix sort for 16-bit keys
+        order = finite[np.argsort(keys, kind="stable")]
+        self._ends = np.searchsorted(flat[order], np.arange(self.max_steps + 2), side="right").tolist()
+        self._order_pad = self._pad_index[order]
+        self.station.prepare(arrival)
+
+    @property
+    def agent(self) -> tuple[int, int]:
+        """The agent's cell ``(x, y)``."""
+        return (self._x, self._y)
+
+    @property
+    def done(self) -> bool:
+        return self.status != Status.RUNNING
+
+    # --- dynamics ----------------------------------------------------------------------------
+    def move(self, action: int) -> bool:
+        """Move the agent (no tick) and update ``status``. Returns whether the agent moved."""
+        if self.status != Status.RUNNING:
+            raise RuntimeError(f"the episode is over ({self.status.name}); call reset()")
+        dx, dy, d, dxi, dyi = self._moves[action]
+        i = self._i
+        bl = self._blocked
+        if bl[i + d] or (dx and dy and bl[i + dxi] and bl[i + dyi]):
+            self.blocked_last = True
+        else:
+            self.blocked_last = False
+            i = self._i = i + d
+            self._x += dx
+            self._y += dy
+        if self._safe[i]:
+            self.status = Status.SUCCEEDED
+        elif self._code_flat[i] == HAZARD:
+            self.status = Status.FAILED
+        return not self.blocked_last
+
+    def advance(self) -> None:
+        """Advance the flood one tick and update ``status`` (flooded under the agent, timeout).
+        After the episode has ended it still floods, for display, but changes nothing else."""
+        t = self.tick = self.tick + 1
+        ends = self._ends
+        if t < len(ends):
+            s, e = ends[t - 1], ends[t]
+            if e > s:
+                self._code_flat[self._order_pad[s:e]] = HAZARD
+        if self.status == Status.RUNNING:
+            if self._code_flat[self._i] == HAZARD:
+                self.status = Status.FAILED
+            elif t >= self.max_steps:
+                self.status = Status.TIMED_OUT
+
+    def step(self, action: int) -> tuple[float, bool, bool]:
+        """Move, then advance one tick. Returns ``(reward, terminated, truncated)``."""
+        self.move(action)
+        self.advance()
+        st = self.status
+        rw = self.rewards
+        if st == Status.SUCCEEDED:
+            return rw.success, True, False
+        if st == Status.FAILED:
+            return rw.failure, True, False
+        r = rw.step + rw.blocked if self.blocked_last else rw.step
+        if st == Status.TIMED_OUT:
+            return r + rw.timeout, False, True
+        return r, False, False
+
+    # --- sensors -----------------------------------------------------------------------------
+    def proximity(self) -> np.ndarray:
+        """The proximity window ``F``, ``uint8 (n, n)`` (a view: copy to keep)."""
+        r = self._y + self._pad - self._half
+        c = self._x + self._pad - self._half
+        return self._code[r:r + self._n, c:c + self._n]
+
+    def sonar(self) -> np.ndarray:
+        """Sonar ranges N, E, S, W [cells], ``uint8 (4,)`` (a view: copy to keep)."""
+        return self._sonar[self._y, self._x]
+
+    def station_vector(self) -> np.ndarray:
+        """The observation station's hazard-region vector, ``uint8 (k*k,)`` (read-only)."""
+        return self.station.vector(self.tick)
+
+    def key(self) -> bytes:
+        """The partial observation E = (F, S, station) as compact bytes, for tabular learners:
+        ``n*n`` window codes, 4 sonar ranges, ``k*k`` region codes (``sensors.key_size``)."""
+        r = self._y + self._pad - self._half
+        c = self._x + self._pad - self._half
+        return (self._code[r:r + self._n, c:c + self._n].tobytes()
+                + self._sonar_bytes[self._y * self.map.width + self._x]
+                + self.station.vector(self.tick).tobytes())
+
+    def hazard_mask(self) -> np.ndarray:
+        """``bool (h, w)``: cells that are hazard now."""
+        return self._interior == HAZARD
+
+    def codes(self) -> np.ndarray:
+        """``uint8 (h, w)`` cell codes now (a view: copy to keep)."""
+        return self._interior
+
+    def full_observation(self, forecast: bool = True) -> FullObservation:
+        """The full observation (copies), with the arrival field when ``forecast``."""
+        return FullObservation(codes=self._interior.copy(),
+                               arrival=self.arrival.copy() if forecast else None,
+                               safe=self.map.safe, agent=self.agent, goal=self.goal, tick=self.tick)
+
+    def is_free(self, cell: tuple[int, int]) -> bool:
+        x, y = cell
+        return self.map.in_bounds(cell) and self._interior[y, x] == FREE

@@ -1,0 +1,143 @@
+import numpy as np
+import pytest
+
+from hazard_sim import (ACTION_NAMES, FloodConfig, GridMap, HazardWorld, Rewards, Status,
+                        generate_map)
+
+N, NE, E, SE, S, SW, W, NW = range(8)
+
+ROOM = GridMap.from_text("""\
+S.....
+S.@...
+S..@..
+S.....
+""")
+CALM = FloodConfig("A", onset=10**6)  # no water during these tests
+
+
+def world(gmap=ROOM, flood=CALM, **kw):
+    w = HazardWorld(gmap, flood, **kw)
+    return w
+
+
+def test_moves_and_blocked_moves():
+    w = world()
+    w.reset(0, start=(4, 1), goal=(0, 0))
+    assert ACTION_NAMES[W] == "W"
+    w.step(W)
+    assert w.agent == (3, 1) and not w.blocked_last
+    w.step(W)  # (2, 1) is an obstacle
+    assert w.agent == (3, 1) and w.blocked_last
+    w.step(N)
+    w.step(N)  # off the map
+    assert w.agent == (3, 0) and w.blocked_last
+    assert w.tick == 4  # blocked moves still take a tick
+
+
+def test_no_squeezing_between_diagonal_obstacles():
+    w = world()
+    w.reset(0, start=(3, 1))
+    w.step(SW)  # between (2,1) and (3,2): both obstacles
+    assert w.agent == (3, 1) and w.blocked_last
+    w.reset(0, start=(4, 2))
+    w.step(NW)  # to (3, 1) passing (3, 2) obstacle and (4, 1) free: allowed
+    assert w.agent == (3, 1)
+
+
+def test_success_on_any_safe_cell_with_reward():
+    w = world(rewards=Rewards(success=1.0, step=0.01))
+    w.reset(0, start=(1, 3), goal=(0, 0))
+    r, term, trunc = w.step(W)
+    assert (r, term, trunc) == (1.0, True, False) and w.status == Status.SUCCEEDED
+    with pytest.raises(RuntimeError, match="episode is over"):
+        w.step(W)
+
+
+def test_failure_moving_into_water_and_flooded_under():
+    m = GridMap.from_text("S....\nS..#.\nS....\n")
+    w = world(m)
+    w.reset(0, start=(4, 1))
+    r, term, _ = w.step(W)
+    assert term and w.status == Status.FAILED and r == 0.0
+    # flooded under the agent: a ping centred on its cell
+    m2 = GridMap.from_text("S......\nS......\nS......\n")
+    w2 = world(m2, FloodConfig("A", onset=1))  # centre (3, 1) floods at tick 2
+    w2.reset(0, start=(3, 1))
+    _, term, _ = w2.step(N)  # blocked? no: (3, 0) is free; the ping reaches it later
+    assert not term
+    w2.reset(0, start=(3, 1))
+    w2.move(N)
+    w2.move(S)  # back at the centre, no tick yet
+    w2.advance()
+    assert w2.status == Status.RUNNING
+    w2.advance()  # tick 2: the centre floods under the agent
+    assert w2.status == Status.FAILED
+
+
+def test_timeout_truncates():
+    w = world(max_steps=3, rewards=Rewards(timeout=0.25, step=0.0))
+    w.reset(0, start=(5, 3))
+    assert w.step(N)[1:] == (False, False)
+    w.step(S)
+    r, term, trunc = w.step(N)
+    assert (term, trunc) == (False, True) and w.status == Status.TIMED_OUT and r == 0.25
+
+
+def test_default_max_steps_scales_with_map():
+    assert HazardWorld(generate_map(32, seed=0)).max_steps == 128
+    assert HazardWorld(generate_map(128, seed=0)).max_steps == 512
+
+
+def test_same_seed_same_episode():
+    m = generate_map(32, density="dense", seed=3)
+
+    def run(seed):
+        w = HazardWorld(m, FloodConfig("E", ping_rate=0.3))
+        rng = np.random.default_rng(seed)
+        w.reset(rng)
+        trace = [(w.agent, w.key())]
+        while not w.done:
+            w.step(int(rng.integers(8)))
+            trace.append((w.agent, w.key()))
+        return trace, w.status
+
+    assert run(11) == run(11)
+    assert run(11) != run(12)
+
+
+def test_full_observation_is_a_copy():
+    w = world(flood=FloodConfig("B"))
+    w.reset(0, start=(4, 3), goal=(0, 1))
+    fo = w.full_observation()
+    assert fo.agent == (4, 3) and fo.goal == (0, 1) and fo.tick == 0
+    fo.codes[:] = 9
+    assert w.codes().max() <= 2
+    assert w.full_observation(forecast=False).arrival is None
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(start=(2, 1)), r"start \(2, 1\) is an obstacle"),
+    (dict(start=(0, 1)), "in the safe zone"),
+    (dict(start=(4, 1), goal=(3, 3)), "not a safe-zone cell"),
+    (dict(start=(40, 1)), "outside"),
+])
+def test_bad_reset_arguments(kw, match):
+    with pytest.raises(ValueError, match=match):
+        world().reset(0, **kw)
+
+
+def test_bad_world_arguments():
+    with pytest.raises(ValueError, match="max_steps must be an int"):
+        HazardWorld(ROOM, max_steps=0)
+    with pytest.raises(ValueError, match="reward step must be a finite number"):
+        Rewards(step=float("inf"))
+    with pytest.raises(ValueError, match=r"unknown reward name\(s\) \['succes'\]"):
+        Rewards.from_dict({"succes": 1})
+    assert Rewards().bounded and not Rewards(step=-0.1).bounded
+
+
+def test_map_start_cell_is_the_default_start():
+    m = GridMap.from_text("S....\nS...R\n")
+    w = world(m)
+    w.reset(5)
+    assert w.agent == (4, 1)
