@@ -20,8 +20,8 @@ def test_make_with_kwargs_and_named_ids():
     assert env.unwrapped.world.map.shape == (64, 64)
     assert env.unwrapped.flood.kind == "E" and env.unwrapped.density == "dense"
     assert set(obs) == {"proximity", "sonar", "station"}
-    assert obs["proximity"].shape == (8, 8) and obs["station"].shape == (16,)
-    assert isinstance(info["key"], bytes) and len(info["key"]) == 84
+    assert obs["proximity"].shape == (8, 8) and obs["station"].shape == (4,)
+    assert isinstance(info["key"], bytes) and len(info["key"]) == 72
     for i in ("HazardRelocation-32x32-sparse-A-v0", "HazardRelocation-128x128-dense-E-v0"):
         assert i in gym.registry
     e2 = gym.make("hazard_sim:HazardRelocation-v0", size=32, flood="d")

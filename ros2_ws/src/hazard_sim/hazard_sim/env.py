@@ -38,7 +38,7 @@ class HazardRelocationEnv(gym.Env):
     benchmark maps per size, or your own map), one of five floods spreading in real time
     (A central ping, B top-right ping, C bottom-right ping, D linear front, E random pings).
     The agent has no position: it sees an ``8 x 8`` proximity window, four sonar ranges and the
-    observation station's hazard-region vector.
+    observation station's hazard-region vector (2 x 2 quadrants by default).
 
     ## Action Space
     ``Discrete(8)``: the moves to the 8 neighbouring cells, clockwise from north

@@ -14,7 +14,7 @@ Sonar
     water. Values are in ``1 .. max_range``.
 
 Observation station
-    Splits the map into a ``k x k`` partition (default 4 x 4 = 16 regions; region ``r = i * k + j``
+    Splits the map into a ``k x k`` partition (default 2 x 2 = 4 quadrants; region ``r = i * k + j``
     for block row ``i`` from the north and block column ``j`` from the west; cell ``(x, y)`` is in
     block ``(y * k // h, x * k // w)``; on a map narrower than ``k`` some regions are empty and
     always read 0) and reports, per region, 2 if hazard is in it now, 1 if
@@ -42,7 +42,7 @@ class SensorConfig:
 
     window: int = 8
     sonar_range: int = 8
-    regions: int = 4
+    regions: int = 2
     forecast: int = 8
 
     def __post_init__(self) -> None:
@@ -107,7 +107,7 @@ class ObservationStation:
     array per interval between the ticks at which it changes.
     """
 
-    def __init__(self, shape: tuple[int, int], regions: int = 4, forecast: int = 8) -> None:
+    def __init__(self, shape: tuple[int, int], regions: int = 2, forecast: int = 8) -> None:
         h, w = shape
         self.k = int(regions)
         self.forecast = int(forecast)

@@ -20,6 +20,14 @@ Rewards (:class:`Rewards`, all configurable): ``success`` (1) on reaching safety
 (0) when the citizen is lost, ``step`` (0) on every other step plus ``blocked`` (0) when the move
 was blocked, and ``timeout`` (0) on truncation. The defaults stay in [0, 1], as the report's
 bounded Q-learning needs; with them the return of an episode is 1 for a rescue and 0 otherwise.
+
+``progress`` (default 0) adds potential-based shaping (Ng, Harada & Russell 1999) to every
+step: ``progress * (d(s) - d(s'))``, where ``d`` is the length [moves] of the shortest free
+path from the agent's cell to the safe zone, ignoring water. The environment computes ``d``;
+the agent never observes it. The shaping terms of any path telescope to
+``progress * (d(start) - d(end))``, so a loop earns nothing and the best policy does not
+change, but a learner gets a signal long before its first rescue. With ``progress > 0`` the
+rewards are no longer within [0, 1].
 """
 
 from __future__ import annotations
@@ -59,6 +67,7 @@ class Rewards:
     step: float = 0.0
     blocked: float = 0.0
     timeout: float = 0.0
+    progress: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -68,7 +77,8 @@ class Rewards:
 
     @property
     def bounded(self) -> bool:
-        return all(0.0 <= getattr(self, f.name) <= 1.0 for f in fields(self))
+        """True when every reward the world can give lies in [0, 1]."""
+        return self.progress == 0 and all(0.0 <= getattr(self, f.name) <= 1.0 for f in fields(self))
 
     def to_dict(self) -> dict:
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
@@ -97,6 +107,33 @@ class FullObservation:
     agent: tuple[int, int]
     goal: tuple[int, int]
     tick: int
+
+
+def zone_distance(gmap: GridMap) -> np.ndarray:
+    """Moves [cells] of the shortest free path from every cell to the safe zone, ignoring water
+    (8-connected, no squeezing between obstacles); ``inf`` for obstacles and cut-off cells."""
+    h, w = gmap.shape
+    free = (~gmap.obstacles).ravel().tolist()
+    dist = [math.inf] * (h * w)
+    frontier = [int(i) for i in np.flatnonzero(gmap.safe.ravel())]
+    for i in frontier:
+        dist[i] = 0.0
+    d = 0.0
+    while frontier:
+        d += 1.0
+        nxt = []
+        for i in frontier:
+            y, x = divmod(i, w)
+            for dx, dy in ACTIONS:
+                nx, ny = x + dx, y + dy
+                if 0 <= nx < w and 0 <= ny < h:
+                    j = ny * w + nx
+                    if free[j] and dist[j] == math.inf and \
+                            not (dx and dy and not free[y * w + nx] and not free[ny * w + x]):
+                        dist[j] = d
+                        nxt.append(j)
+        frontier = nxt
+    return np.array(dist).reshape(h, w)
 
 
 class HazardWorld:
@@ -145,6 +182,11 @@ class HazardWorld:
         self._moves = tuple((dx, dy, dy * self._W + dx, dx, dy * self._W) for dx, dy in ACTIONS)
         self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
         self._start_cells = self._default_start_cells()
+        self._zone_dist: list[float] | None = None
+        if self.rewards.progress:
+            zd = np.full(static.shape, 0.0)
+            zd[p:p + h, p:p + w] = np.minimum(zone_distance(gmap), 4 * (w + h))
+            self._zone_dist = zd.ravel().tolist()
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
         self.tick = 0
@@ -272,18 +314,21 @@ class HazardWorld:
 
     def step(self, action: int) -> tuple[float, bool, bool]:
         """Move, then advance one tick. Returns ``(reward, terminated, truncated)``."""
+        i0 = self._i
         self.move(action)
         self.advance()
         st = self.status
         rw = self.rewards
+        shaping = 0.0 if self._zone_dist is None else \
+            rw.progress * (self._zone_dist[i0] - self._zone_dist[self._i])
         if st == Status.SUCCEEDED:
-            return rw.success, True, False
+            return rw.success + shaping, True, False
         if st == Status.FAILED:
-            return rw.failure, True, False
+            return rw.failure + shaping, True, False
         r = rw.step + rw.blocked if self.blocked_last else rw.step
         if st == Status.TIMED_OUT:
-            return r + rw.timeout, False, True
-        return r, False, False
+            return r + rw.timeout + shaping, False, True
+        return r + shaping, False, False
 
     # --- sensors -----------------------------------------------------------------------------
     def proximity(self) -> np.ndarray:

@@ -1,0 +1,309 @@
+"""``benchmark``: the report's experiment over sizes x densities x flood types.
+
+    ros2 run segway_agent benchmark --profile quick --workers 2 --out results/quick
+    python -m segway_agent.benchmark --profile full --out results/full
+
+For every cell (size, density, flood) it trains Double-Q and Q-learning from scratch on the 10
+benchmark maps (the historic success rate per epoch is the convergence curve), then evaluates
+every method on the same standard pairs: the two learned greedy policies (partial observation
+only), A* with the flood forecast (the full-observation ceiling), A* on the hazard it sees now
+(``a*-now``), and random moves.
+
+Profiles: ``quick`` (200 iterations, 20 pairs per map: minutes on 2 cores) and ``full`` (the
+report's 1000 iterations, all 100 pairs per map). ``--iterations`` / ``--pairs`` override.
+
+Each task (one method on one cell) writes ``cells/<task>.json`` when done and training runs
+checkpoint under ``runs/``, so an interrupted benchmark resumes where it stopped. Outputs:
+``results.csv`` / ``results.json`` (success rate, Wilson 95 % interval, per method and cell),
+``curves.csv`` (historic success per epoch), ``results.md`` (the table next to the report's
+numbers), ``convergence_<size>.png`` (the report's figures: sparse and dense side by side, one
+curve per flood type, Double-Q) and ``benchmark.json`` (what was run, how long it took).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from multiprocessing import get_context
+from pathlib import Path
+
+from hazard_sim.floods import FLOOD_TYPES
+from hazard_sim.generator import BENCHMARK_SIZES
+from hazard_sim.grid import atomic_write_bytes, atomic_write_text
+from hazard_sim.world import Rewards
+
+from .evaluation import evaluate
+from .policies import LearnedPolicy, make_policy
+from .train import add_learning_args, learner_config, sensors_of
+from .training import TrainConfig, train
+
+PROFILES = {"quick": {"iterations": 200, "pairs": 20}, "full": {"iterations": 1000, "pairs": 100}}
+LEARNED = {"double-q": "double_q", "q-learning": "q"}
+BASELINES = ("a*", "a*-now", "random")
+METHODS = tuple(LEARNED) + BASELINES
+DENSITY_ORDER = ("sparse", "dense")
+
+
+def task_id(size: int, density: str, flood: str, method: str) -> str:
+    return f"{size}-{density}-{flood}-{method.replace('*', 'star')}"
+
+
+def run_task(task: dict) -> dict:
+    """One method on one cell (runs in a worker process)."""
+    t0 = time.perf_counter()
+    size, density, flood, method = task["size"], task["density"], task["flood"], task["method"]
+    base: TrainConfig = TrainConfig.from_dict(task["train"])
+    cfg = replace(base, size=size, density=density, flood=flood)
+    row = {"size": size, "density": density, "flood": flood, "method": method}
+    curve = []
+    if method in LEARNED:
+        cfg = replace(cfg, learner=LEARNED[method])
+        res = train(cfg, Path(task["runs"]) / task_id(size, density, flood, method),
+                    checkpoint_every=max(1, cfg.iterations // 10), progress=False)
+        curve = res.curve
+        ev = evaluate(lambda: LearnedPolicy(res.learner), size, density, flood,
+                      sensors=cfg.sensors, rewards=cfg.rewards, maps=cfg.maps,
+                      pairs=task["pairs"], seed=cfg.seed, max_steps=cfg.max_steps)
+        row["states"] = res.learner.n_states
+        row["final_epoch_success"] = res.final_epoch_success
+    else:
+        ev = evaluate(lambda: make_policy(method, seed=cfg.seed), size, density, flood,
+                      sensors=cfg.sensors, rewards=cfg.rewards, maps=cfg.maps,
+                      pairs=task["pairs"], seed=cfg.seed, max_steps=cfg.max_steps)
+    row.update(ev.to_dict())
+    row["seconds"] = time.perf_counter() - t0
+    out = {"row": row, "curve": curve}
+    atomic_write_text(Path(task["cells"]) / f"{task_id(size, density, flood, method)}.json",
+                      json.dumps(out, indent=1) + "\n")
+    return out
+
+
+def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
+    tasks = []
+    # biggest first, so the pool's last tasks are short ones
+    for size in sorted(args.sizes, reverse=True):
+        for density in args.densities:
+            for flood in args.floods:
+                for method in args.methods:
+                    tasks.append({"size": size, "density": density, "flood": flood,
+                                  "method": method, "pairs": args.pairs,
+                                  "train": train_cfg.to_dict(), "runs": str(out / "runs"),
+                                  "cells": str(out / "cells")})
+    return tasks
+
+
+def load_reported(path: Path | None) -> dict:
+    """The report's success rates: {(size, density, flood): (value or None, kind, text)}."""
+    if path is None or not path.exists():
+        return {}
+    out = {}
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            v = float(r["reported_success"]) if r["reported_success"] else None
+            out[(int(r["size"]), r["density"], r["flood"])] = (v, r["kind"], r["report_says"])
+    return out
+
+
+def default_reported() -> Path | None:
+    here = Path(__file__).resolve()
+    for base in [Path.cwd(), *here.parents]:
+        p = base / "docs" / "reported-success-rates.csv"
+        if p.exists():
+            return p
+    return None
+
+
+def write_outputs(out: Path, results: list[dict], meta: dict, reported: dict) -> list[Path]:
+    rows = sorted((r["row"] for r in results),
+                  key=lambda r: (r["size"], DENSITY_ORDER.index(r["density"]), r["flood"],
+                                 METHODS.index(r["method"])))
+    cols = ["size", "density", "flood", "method", "success_rate", "ci95_low", "ci95_high",
+            "successes", "episodes", "mean_ticks", "final_epoch_success", "states", "seconds"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{r[k]:.4g}" if isinstance(r.get(k), float) else r.get(k, "")) for k in cols})
+    written = [atomic_write_text(out / "results.csv", buf.getvalue())]
+    buf = io.StringIO()
+    cw = csv.writer(buf)
+    cw.writerow(["size", "density", "flood", "method", "epoch", "iterations", "success_rate"])
+    for res in results:
+        r = res["row"]
+        for c in res["curve"]:
+            cw.writerow([r["size"], r["density"], r["flood"], r["method"], c["epoch"],
+                         c["iterations"], f"{c['success_rate']:.4f}"])
+    written.append(atomic_write_text(out / "curves.csv", buf.getvalue()))
+    written.append(atomic_write_text(out / "results.json",
+                                     json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n"))
+    written.append(atomic_write_text(out / "results.md", markdown_table(rows, reported, meta)))
+    written += plot_convergence(out, results)
+    return written
+
+
+def _pct(v) -> str:
+    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.0f}"
+
+
+def markdown_table(rows: list[dict], reported: dict, meta: dict) -> str:
+    by = {(r["size"], r["density"], r["flood"], r["method"]): r for r in rows}
+    cells = sorted({(r["size"], r["density"], r["flood"]) for r in rows},
+                   key=lambda c: (c[0], DENSITY_ORDER.index(c[1]), c[2]))
+    methods = [m for m in METHODS if any(k[3] == m for k in by)]
+    lines = [f"Success rate [%] on the standard pairs ({meta['pairs']} per map, 10 maps per cell; "
+             f"learners trained {meta['iterations']} iterations). Report: the Double-Q number the "
+             "report states, or its relative remark.", "",
+             "| size | density | flood | report | " + " | ".join(methods) + " |",
+             "| --- | --- | --- | --- | " + " | ".join("---" for _ in methods) + " |"]
+    for c in cells:
+        rep = reported.get(c)
+        if rep is None:
+            rtxt = ""
+        elif rep[0] is not None:
+            rtxt = _pct(rep[0])
+        else:
+            rtxt = "(" + rep[2].replace("|", "/")[:60] + ")"
+        vals = [_pct(by[(*c, m)]["success_rate"]) if (*c, m) in by else "" for m in methods]
+        lines.append(f"| {c[0]} | {c[1]} | {c[2]} | {rtxt} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    sizes = sorted({r["row"]["size"] for r in results if r["row"]["method"] == method})
+    for size in sizes:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=100, sharey=True)
+        for ax, density in zip(axes, DENSITY_ORDER):
+            for res in results:
+                r = res["row"]
+                if (r["size"], r["density"], r["method"]) != (size, density, method) or not res["curve"]:
+                    continue
+                ax.plot([c["epoch"] for c in res["curve"]], [c["success_rate"] for c in res["curve"]],
+                        marker="o", ms=3, label=f"{r['flood']}: {FLOOD_TYPES[r['flood']]}")
+            ax.set_title(f"{size}x{size}, {'fewer' if density == 'sparse' else 'more'} obstacles ({density})")
+            ax.set_xlabel("epoch (50 iterations over all maps)")
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+        axes[0].set_ylabel("historic success rate")
+        axes[1].legend(loc="lower right", fontsize=8)
+        fig.suptitle(f"Double Q-learning convergence, {size}x{size} maps")
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png")
+        plt.close(fig)
+        written.append(atomic_write_bytes(out / f"convergence_{size}.png", buf.getvalue()))
+    return written
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="benchmark", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--profile", choices=sorted(PROFILES), default="quick")
+    ap.add_argument("--sizes", type=int, nargs="+", default=list(BENCHMARK_SIZES))
+    ap.add_argument("--densities", nargs="+", choices=DENSITY_ORDER, default=list(DENSITY_ORDER))
+    ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=list(FLOOD_TYPES))
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    ap.add_argument("--iterations", type=int, help="training iterations (default: the profile's)")
+    ap.add_argument("--pairs", type=int, help="standard pairs per map to evaluate (default: the profile's)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="worker processes (default: all cores)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--reported", type=Path, help="the report's numbers (default docs/reported-success-rates.csv)")
+    ap.add_argument("--quiet", action="store_true")
+    add_learning_args(ap)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    prof = PROFILES[args.profile]
+    args.iterations = args.iterations or prof["iterations"]
+    args.pairs = args.pairs or prof["pairs"]
+    if args.workers < 1:
+        print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
+    try:
+        base = TrainConfig(iterations=args.iterations, learner_config=learner_config(args),
+                           sensors=sensors_of(args), rewards=Rewards(progress=args.progress),
+                           seed=args.seed)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = args.out
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    tasks = build_tasks(args, base, out)
+    done, todo = [], []
+    for t in tasks:
+        f = out / "cells" / f"{task_id(t['size'], t['density'], t['flood'], t['method'])}.json"
+        if f.exists():
+            try:
+                prev = json.loads(f.read_text())
+                if prev["row"]["episodes"] == 10 * min(args.pairs, 100):
+                    done.append(prev)
+                    continue
+            except (ValueError, KeyError):
+                pass
+        todo.append(t)
+    print(f"benchmark: {len(tasks)} tasks ({len(done)} already done), profile {args.profile}: "
+          f"{args.iterations} iterations, {args.pairs} pairs per map, {args.workers} workers -> {out}")
+    t0 = time.perf_counter()
+    results = list(done)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+        bar = tqdm(total=len(tasks), initial=len(done), unit="task", dynamic_ncols=True)
+    try:
+        if args.workers == 1:
+            for t in todo:
+                results.append(run_task(t))
+                if bar is not None:
+                    r = results[-1]["row"]
+                    bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'])} "
+                                        f"{r['success_rate']:.0%}")
+                    bar.update(1)
+        else:
+            with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
+                futs = [pool.submit(run_task, t) for t in todo]
+                for f in as_completed(futs):
+                    results.append(f.result())
+                    if bar is not None:
+                        r = results[-1]["row"]
+                        bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'])} "
+                                            f"{r['success_rate']:.0%}")
+                        bar.update(1)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: re-run the same command to resume ({len(results)} tasks kept in "
+              f"{out / 'cells'})", file=sys.stderr)
+        return 130
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    meta = {"profile": args.profile, "iterations": args.iterations, "pairs": args.pairs,
+            "workers": args.workers, "seed": args.seed, "wall_seconds": wall,
+            "task_seconds": sum(r["row"]["seconds"] for r in results),
+            "train": base.to_dict()}
+    atomic_write_text(out / "benchmark.json", json.dumps(meta, indent=1) + "\n")
+    reported = load_reported(args.reported or default_reported())
+    for p in write_outputs(out, results, meta, reported):
+        print(f"wrote {p}")
+    print(f"done in {wall:.0f} s wall ({meta['task_seconds']:.0f} s of work on {args.workers} workers)")
+    print((out / "results.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

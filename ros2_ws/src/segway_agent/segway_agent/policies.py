@@ -1,0 +1,147 @@
+"""Policies with one interface: ``reset(world)`` at episode start, ``act(world) -> action``.
+
+=================  ===========  ===============================================================
+policy             observation  what it reads
+=================  ===========  ===============================================================
+``AStarPolicy``    full         the grid, the hazard now (and the forecast, if asked), its cell
+``LearnedPolicy``  partial      only the observation key: proximity window, sonar, station
+``RandomPolicy``   none         nothing
+=================  ===========  ===============================================================
+
+The ``act_*`` methods take plain arrays / bytes so the ROS agent node can drive the same
+policies from messages without a ``HazardWorld``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hazard_sim.world import N_ACTIONS, HazardWorld
+
+from .learners import TabularLearner
+from .planner import action_towards, best_effort_action, chebyshev_distance_to, plan
+
+
+class Policy:
+    name = "policy"
+    observation = "none"
+
+    def reset(self, world: HazardWorld | None = None) -> None:
+        pass
+
+    def act(self, world: HazardWorld) -> int:
+        raise NotImplementedError
+
+
+class RandomPolicy(Policy):
+    """Uniformly random moves (seeded)."""
+
+    name = "random"
+
+    def __init__(self, seed: int | np.random.Generator | None = 0) -> None:
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+    def act(self, world: HazardWorld) -> int:
+        return int(self.rng.integers(N_ACTIONS))
+
+
+class LearnedPolicy(Policy):
+    """Greedy (or epsilon-greedy with ``explore``) on a tabular learner's values, from the
+    partial observation only."""
+
+    observation = "partial"
+
+    def __init__(self, learner: TabularLearner, explore: bool = False) -> None:
+        self.learner = learner
+        self.explore = explore
+        self.name = {"double_q": "double-q", "q": "q-learning"}.get(learner.kind, learner.kind)
+
+    def act(self, world: HazardWorld) -> int:
+        return self.learner.act(world.key(), self.explore)
+
+    def act_key(self, key: bytes) -> int:
+        return self.learner.act(key, self.explore)
+
+
+class AStarPolicy(Policy):
+    """Follow an A* plan on the full observation, replanning when the flood makes it unsafe.
+
+    forecast: plan with the flood's arrival-time field (an oracle for E's future pings); without
+    it, plan on the hazard now and replan as it grows. margin: safety margin [ticks with a
+    forecast, cells without]. target: ``zone`` (nearest safe cell) or ``goal`` (the pair's safe
+    point). ``replans`` counts plans made; ``fallbacks`` counts best-effort moves.
+    """
+
+    observation = "full"
+
+    def __init__(self, forecast: bool = True, margin: int = 0, target: str = "zone",
+                 seed: int | None = 0) -> None:
+        if target not in ("zone", "goal"):
+            raise ValueError(f"target must be 'zone' or 'goal', got {target!r}")
+        if not isinstance(margin, int) or margin < 0:
+            raise ValueError(f"margin must be an int >= 0, got {margin!r}")
+        self.forecast, self.margin, self.target = forecast, margin, target
+        self.name = "a*" + ("" if forecast else "-now")
+        self.rng = np.random.default_rng(seed)
+        self._path: list[tuple[int, int]] = []
+        self._zone_cache: tuple[int, np.ndarray] | None = None
+        self.replans = self.fallbacks = 0
+        self.last_plan = None
+
+    def reset(self, world: HazardWorld | None = None) -> None:
+        self._path = []
+
+    def _zone(self, safe: np.ndarray) -> np.ndarray:
+        key = id(safe)
+        if self._zone_cache is None or self._zone_cache[0] != key:
+            self._zone_cache = (key, chebyshev_distance_to(safe))
+        return self._zone_cache[1]
+
+    def act(self, world: HazardWorld) -> int:
+        return self.act_full(world.codes(), world.agent, world.map.safe, world.goal,
+                             world.arrival if self.forecast else None, world.tick)
+
+    def _still_good(self, codes, agent, arrival, tick) -> bool:
+        path = self._path
+        if not path or max(abs(path[0][0] - agent[0]), abs(path[0][1] - agent[1])) != 1:
+            return False
+        for k, (x, y) in enumerate(path, start=1):
+            if codes[y, x] != 0:
+                return False
+            if arrival is not None and arrival[y, x] <= tick + k + self.margin:
+                return False
+        return True
+
+    def act_full(self, codes: np.ndarray, agent: tuple[int, int], safe: np.ndarray,
+                 goal: tuple[int, int] | None = None, arrival: np.ndarray | None = None,
+                 tick: int = 0) -> int:
+        """One action from arrays: ``codes`` now, the agent's cell, the safe mask, the goal
+        safe point, the forecast field (or None) and the current tick."""
+        if not self._still_good(codes, agent, arrival, tick):
+            zone = self._zone(safe)
+            self.last_plan = plan(codes, agent, safe, goal=goal if self.target == "goal" else None,
+                                  arrival=arrival, t0=tick, margin=self.margin, zone_distance=zone)
+            self.replans += 1
+            self._path = self.last_plan.path
+            if not self.last_plan.found:
+                self.fallbacks += 1
+                return best_effort_action(codes, agent, safe, arrival, zone, self.rng)
+            if not self._path:  # already safe
+                return 0
+        nxt = self._path.pop(0)
+        return action_towards(agent, nxt)
+
+
+def make_policy(name: str, learner: TabularLearner | None = None, seed: int = 0) -> Policy:
+    """``double-q`` / ``q-learning`` (need ``learner``), ``a*``, ``a*-now``, ``random``."""
+    if name in ("double-q", "q-learning"):
+        if learner is None:
+            raise ValueError(f"policy {name!r} needs a trained learner")
+        return LearnedPolicy(learner)
+    if name == "a*":
+        return AStarPolicy(forecast=True, seed=seed)
+    if name == "a*-now":
+        return AStarPolicy(forecast=False, seed=seed)
+    if name == "random":
+        return RandomPolicy(seed)
+    raise ValueError(f"unknown policy {name!r}; known: double-q, q-learning, a*, a*-now, random")

@@ -1,0 +1,276 @@
+"""Training Double-Q (or Q) on the hazard world, as the report's experiment does it.
+
+One *iteration* is one episode on every map of the map set (the 10 benchmark maps of a size and
+density by default), each from a (start, safe point) pair drawn, seeded, from that map's 100
+standard pairs. An *epoch* is 50 iterations (the report's definition); the *historic success
+rate* of an epoch is the share of its episodes that ended in the safe zone, with exploration on.
+The report runs 1000 iterations (20 epochs).
+
+Runs are seeded (same config, same Q-tables, bit for bit), checkpoint every
+``checkpoint_every`` iterations (atomically) and resume from the last checkpoint after an
+interruption, exactly as if never stopped. Outputs in ``out_dir``: ``qtable.npz`` (the learner,
+see :mod:`segway_agent.qtable`), ``curve.csv`` and ``curve.png`` (success rate per epoch),
+``config.json`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from hazard_sim.floods import FloodConfig
+from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, DENSITIES, benchmark_map
+from hazard_sim.grid import atomic_write_text
+from hazard_sim.sensors import SensorConfig
+from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
+
+from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
+from .qtable import QTableError, load_learner, save_learner
+
+OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, see HazardWorld.key
+DEFAULT_REWARDS = {"progress": 0.02}
+# the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
+DEFAULT_LEARNER = LearnerConfig(alpha=0.5, gamma=0.95,
+                                epsilon=EpsilonSchedule(start=1.0, decay=0.995, floor=0.05))
+
+
+def observation_meta(sensors: SensorConfig) -> dict:
+    """What a Q-table's states mean; a table only fits worlds with the same."""
+    return {"encoding": OBSERVATION_ENCODING, "n_actions": N_ACTIONS, **sensors.to_dict()}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that determines a training run (saved as ``config.json``)."""
+
+    size: int = 32
+    density: str = "sparse"
+    flood: str = "A"
+    flood_params: dict = field(default_factory=dict)
+    maps: tuple = tuple(range(BENCHMARK_MAPS_PER_DENSITY))
+    iterations: int = 1000
+    epoch: int = 50
+    learner: str = "double_q"
+    learner_config: LearnerConfig = DEFAULT_LEARNER
+    sensors: SensorConfig = SensorConfig()
+    rewards: Rewards = Rewards(**DEFAULT_REWARDS)
+    max_steps: int | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.learner not in LEARNERS:
+            raise ValueError(f"learner must be one of {sorted(LEARNERS)}, got {self.learner!r}")
+        if self.density not in DENSITIES:
+            raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {self.density!r}")
+        if not isinstance(self.size, int) or self.size < 8:
+            raise ValueError(f"size must be an int >= 8, got {self.size!r}")
+        for name in ("iterations", "epoch"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+        maps = tuple(int(m) for m in self.maps)
+        if not maps or any(not 0 <= m < BENCHMARK_MAPS_PER_DENSITY for m in maps):
+            raise ValueError(f"maps must be benchmark map indices in [0, 9], got {self.maps!r}")
+        object.__setattr__(self, "maps", maps)
+        for name, cls in (("learner_config", LearnerConfig), ("sensors", SensorConfig),
+                          ("rewards", Rewards)):
+            v = getattr(self, name)
+            if isinstance(v, dict):
+                object.__setattr__(self, name, cls.from_dict(v))
+        self.flood_config()  # validate
+
+    def flood_config(self) -> FloodConfig:
+        return FloodConfig.from_dict({"kind": self.flood, **self.flood_params})
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["maps"] = list(self.maps)
+        d["learner_config"] = self.learner_config.to_dict()
+        d["sensors"] = self.sensors.to_dict()
+        d["rewards"] = self.rewards.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "TrainConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown training parameter(s) {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+
+@dataclass
+class TrainResult:
+    learner: TabularLearner
+    config: TrainConfig
+    successes: list[bool]          # one per episode, in order
+    curve: list[dict]              # one row per finished epoch
+    out_dir: Path | None = None
+
+    @property
+    def final_epoch_success(self) -> float:
+        return self.curve[-1]["success_rate"] if self.curve else float("nan")
+
+
+def _curve(successes: list[bool], cfg: TrainConfig, eps_by_epoch: list[float],
+           states_by_epoch: list[int]) -> list[dict]:
+    per_epoch = cfg.epoch * len(cfg.maps)
+    rows = []
+    for e in range(len(successes) // per_epoch):
+        chunk = successes[e * per_epoch:(e + 1) * per_epoch]
+        rows.append({"epoch": e + 1, "iterations": (e + 1) * cfg.epoch,
+                     "episodes": (e + 1) * per_epoch, "success_rate": sum(chunk) / len(chunk),
+                     "epsilon": eps_by_epoch[e] if e < len(eps_by_epoch) else float("nan"),
+                     "states": states_by_epoch[e] if e < len(states_by_epoch) else -1})
+    return rows
+
+
+def _write_curve(rows: list[dict], path: Path) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=["epoch", "iterations", "episodes", "success_rate",
+                                        "epsilon", "states"])
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    atomic_write_text(path, buf.getvalue())
+
+
+def plot_curve(rows: list[dict], path: Path, title: str) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    ax.plot([r["epoch"] for r in rows], [r["success_rate"] for r in rows], marker="o")
+    ax.set_xlabel("epoch (50 iterations over all maps)")
+    ax.set_ylabel("historic success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    from hazard_sim.grid import atomic_write_bytes
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def make_worlds(cfg: TrainConfig) -> list[tuple[object, HazardWorld]]:
+    fc = cfg.flood_config()
+    out = []
+    for i in cfg.maps:
+        bm = benchmark_map(cfg.size, cfg.density, i)
+        out.append((bm, HazardWorld(bm.map, fc, cfg.sensors, cfg.rewards, cfg.max_steps)))
+    return out
+
+
+def run_training_episode(world: HazardWorld, learner: TabularLearner) -> bool:
+    """One epsilon-greedy episode with learning on an already reset world; True on success."""
+    act, update, step, key = learner.act, learner.update, world.step, world.key
+    s = key()
+    while True:
+        a = act(s)
+        r, term, trunc = step(a)
+        s2 = key()
+        update(s, a, r, s2, term)
+        if term or trunc:
+            break
+        s = s2
+    learner.end_episode()
+    return world.status == Status.SUCCEEDED
+
+
+def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint_every: int = 50,
+          resume: bool = True, progress: bool = True, stop_after: int | None = None) -> TrainResult:
+    """Train per ``cfg``. With ``out_dir``: checkpoint, resume and write the outputs there.
+    ``stop_after`` ends the run after that many iterations (a simulated interruption)."""
+    out = Path(out_dir) if out_dir is not None else None
+    cfg_dict = cfg.to_dict()
+    obs_meta = observation_meta(cfg.sensors)
+    learner = make_learner(cfg.learner, N_ACTIONS, cfg.learner_config, seed=cfg.seed)
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x7EA1]))
+    successes: list[bool] = []
+    eps_by_epoch: list[float] = []
+    states_by_epoch: list[int] = []
+    start_it = 0
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        ck = out / "checkpoint.npz"
+        saved_cfg = out / "config.json"
+        if saved_cfg.exists() and resume:
+            try:
+                old = json.loads(saved_cfg.read_text())
+            except ValueError as exc:
+                raise ValueError(f"{saved_cfg}: unreadable ({exc}); remove it or use another out_dir") from None
+            if old != json.loads(json.dumps(cfg_dict)):
+                raise ValueError(f"{out} holds a run with a different configuration "
+                                 f"(see {saved_cfg}); use another output folder or resume=False")
+        atomic_write_text(saved_cfg, json.dumps(cfg_dict, indent=2, sort_keys=True) + "\n")
+        if ck.exists() and resume:
+            learner, meta = load_learner(ck, expect_observation=obs_meta, expect_learner=cfg.learner)
+            t = meta["training"]
+            start_it = int(t["iteration"])
+            successes = [c == "1" for c in t["successes"]]
+            eps_by_epoch = [float(v) for v in t["epsilon_by_epoch"]]
+            states_by_epoch = [int(v) for v in t["states_by_epoch"]]
+            rng.bit_generator.state = t["rng"]
+            if len(successes) != start_it * len(cfg.maps):
+                raise QTableError(f"{ck}: checkpoint is inconsistent (episodes vs iterations)")
+
+    worlds = make_worlds(cfg)
+
+    def checkpoint(it: int, final: bool = False) -> None:
+        if out is None:
+            return
+        training = {"iteration": it, "successes": "".join("1" if s else "0" for s in successes),
+                    "epsilon_by_epoch": eps_by_epoch, "states_by_epoch": states_by_epoch,
+                    "rng": rng.bit_generator.state, "config": cfg_dict}
+        save_learner(learner, out / "checkpoint.npz", obs_meta, training)
+        _write_curve(_curve(successes, cfg, eps_by_epoch, states_by_epoch), out / "curve.csv")
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=cfg.iterations, initial=start_it, unit="it", dynamic_ncols=True,
+                   desc=f"{cfg.learner} {cfg.size}x{cfg.size} {cfg.density} {cfg.flood}")
+    end = cfg.iterations if stop_after is None else min(cfg.iterations, start_it + stop_after)
+    per_epoch = cfg.epoch * len(cfg.maps)
+    for it in range(start_it, end):
+        for bm, world in worlds:
+            sx, sy, gx, gy = (int(v) for v in bm.pairs[rng.integers(len(bm.pairs))])
+            world.reset(rng, start=(sx, sy), goal=(gx, gy))
+            successes.append(run_training_episode(world, learner))
+        if len(successes) % per_epoch == 0:
+            eps_by_epoch.append(learner.epsilon)
+            states_by_epoch.append(learner.n_states)
+        if bar is not None:
+            bar.update(1)
+            recent = successes[-per_epoch:]
+            bar.set_postfix(success=f"{sum(recent) / len(recent):.2f}", eps=f"{learner.epsilon:.3f}",
+                            states=learner.n_states, refresh=False)
+        if checkpoint_every and (it + 1) % checkpoint_every == 0 and it + 1 < end:
+            checkpoint(it + 1)
+    if bar is not None:
+        bar.close()
+    curve = _curve(successes, cfg, eps_by_epoch, states_by_epoch)
+    done = len(successes) == cfg.iterations * len(cfg.maps)
+    if out is not None:
+        checkpoint(len(successes) // len(cfg.maps))
+        if done:
+            summary = {"episodes": len(successes), "successes": int(sum(successes)),
+                       "final_epoch_success": curve[-1]["success_rate"] if curve else None,
+                       "states": learner.n_states, "updates": learner.updates,
+                       "epsilon": learner.epsilon}
+            save_learner(learner, out / "qtable.npz", obs_meta,
+                         {"config": cfg_dict, "summary": summary})
+            atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+            if curve:
+                plot_curve(curve, out / "curve.png",
+                           f"{cfg.learner} {cfg.size}x{cfg.size} {cfg.density}, flood {cfg.flood}")
+    return TrainResult(learner, cfg, successes, curve, out)

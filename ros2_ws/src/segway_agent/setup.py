@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = "segway_agent"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools", "numpy"],
+    zip_safe=True,
+    maintainer="hazard-relocation maintainers",
+    maintainer_email="maintainers@hazard-relocation.dev",
+    description="A* planner, Double Q-learning, training/evaluation tools and the ROS 2 agent node",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "train = segway_agent.train:main",
+            "benchmark = segway_agent.benchmark:main",
+        ],
+    },
+)

@@ -1,0 +1,161 @@
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from hazard_sim import FloodConfig, GridMap, HazardWorld, generate_map
+from hazard_sim.grid import HAZARD, OBSTACLE
+from hazard_sim.replay import run_episode
+from hazard_sim.world import ACTIONS
+from hazard_sim.generator import benchmark_map
+from segway_agent.planner import (action_towards, best_effort_action, chebyshev_distance_to, dilate,
+                                  plan)
+from segway_agent.policies import AStarPolicy, make_policy
+
+
+def bfs_moves(codes, start, safe):
+    """Reference: fewest moves to any safe cell, same move rules, hazard blocked."""
+    h, w = codes.shape
+    dist = {start: 0}
+    q = deque([start])
+    while q:
+        x, y = q.popleft()
+        if safe[y, x] and (x, y) != start:
+            return dist[(x, y)]
+        for dx, dy in ACTIONS:
+            nx, ny = x + dx, y + dy
+            if not (0 <= nx < w and 0 <= ny < h) or codes[ny, nx] != 0 or (nx, ny) in dist:
+                continue
+            if dx and dy and codes[y, nx] == OBSTACLE and codes[ny, x] == OBSTACLE:
+                continue
+            dist[(nx, ny)] = dist[(x, y)] + 1
+            q.append((nx, ny))
+    return None
+
+
+def check_path(codes, start, path):
+    cur = start
+    for nxt in path:
+        dx, dy = nxt[0] - cur[0], nxt[1] - cur[1]
+        assert max(abs(dx), abs(dy)) == 1
+        assert codes[nxt[1], nxt[0]] == 0, "path enters an obstacle or hazard"
+        if dx and dy:
+            assert not (codes[cur[1], nxt[0]] == OBSTACLE and codes[nxt[1], cur[0]] == OBSTACLE), \
+                "path squeezes between two obstacles"
+        cur = nxt
+
+
+HAND = GridMap.from_text("""\
+S.........
+S.@@@@@@..
+S.@....@..
+S.@.@@.@..
+S......@.R
+""")
+
+
+def test_hand_made_map_optimal_and_legal():
+    codes = HAND.codes()
+    p = plan(codes, (9, 4), HAND.safe)
+    assert p.found
+    check_path(codes, (9, 4), p.path)
+    assert p.ticks == bfs_moves(codes, (9, 4), HAND.safe) == 11  # up the east side, over the top
+    assert HAND.safe[p.path[-1][1], p.path[-1][0]]
+
+
+def test_no_corner_cutting():
+    m = GridMap.from_text("S.@\nS@.\n")
+    p = plan(m.codes(), (2, 1), m.safe)
+    assert not p.found  # the only way out is the diagonal between two obstacles
+
+
+@given(seed=st.integers(0, 10**6), density=st.sampled_from(["sparse", "dense"]),
+       wet=st.integers(0, 30))
+def test_astar_matches_bfs_on_random_maps(seed, density, wet):
+    m = generate_map(16, density=density, seed=seed)
+    rng = np.random.default_rng(seed)
+    codes = m.codes()
+    free = np.argwhere((codes == 0) & ~m.safe)
+    for y, x in free[rng.choice(len(free), size=min(wet, len(free) - 1), replace=False)]:
+        codes[y, x] = HAZARD
+    sy, sx = free[rng.integers(len(free))]
+    codes[sy, sx] = 0
+    p = plan(codes, (int(sx), int(sy)), m.safe)
+    ref = bfs_moves(codes, (int(sx), int(sy)), m.safe)
+    if ref is None:
+        assert not p.found
+    else:
+        assert p.found and p.ticks == ref
+        check_path(codes, (int(sx), int(sy)), p.path)
+
+
+def test_forecast_avoids_water_that_has_not_arrived_yet():
+    m = GridMap.from_text("S.......\nS.......\nS.......\n")
+    arrival = np.full(m.shape, 2**31 - 1, np.int32)
+    arrival[1, 4] = 3   # the straight path enters (4, 1) at tick 3: flooded by then
+    arrival[1, 5] = 2
+    p = plan(m.codes(), (7, 1), m.safe, arrival=arrival, t0=0)
+    assert p.found and (4, 1) not in p.path and (5, 1) not in p.path
+    no_fc = plan(m.codes(), (7, 1), m.safe)
+    assert (4, 1) in no_fc.path or (5, 1) in no_fc.path  # without a forecast it walks into it
+
+
+def test_goal_target_and_margin():
+    m = GridMap.from_text("S.....\nS.....\nS.....\nS.....\n")
+    p = plan(m.codes(), (5, 3), m.safe, goal=(0, 0))
+    assert p.path[-1] == (0, 0) or m.safe[p.path[-1][1], p.path[-1][0]]
+    codes = m.codes()
+    codes[1, 3] = HAZARD
+    p = plan(codes, (5, 1), m.safe, margin=1)
+    assert all(max(abs(x - 3), abs(y - 1)) > 1 for x, y in p.path if not m.safe[y, x])
+    with pytest.raises(ValueError, match="not a safe-zone cell"):
+        plan(m.codes(), (5, 3), m.safe, goal=(3, 3))
+
+
+def test_best_effort_moves_away_from_water():
+    m = GridMap.from_text("S..@...\nS..@...\nS..@...\n")
+    codes = m.codes()
+    codes[1, 6] = HAZARD
+    assert not plan(codes, (5, 1), m.safe).found
+    a = best_effort_action(codes, (5, 1), m.safe)
+    dx, dy = ACTIONS[a]
+    assert dx <= 0  # never towards the water on the east
+
+
+def test_helpers():
+    mask = np.zeros((5, 5), bool)
+    mask[2, 2] = True
+    d = chebyshev_distance_to(mask)
+    assert d[0, 0] == 2 and d[2, 4] == 2 and d[2, 2] == 0
+    assert dilate(mask, 1).sum() == 9
+    assert action_towards((3, 3), (2, 2)) == 7  # NW
+    with pytest.raises(ValueError, match="not a neighbour"):
+        action_towards((3, 3), (5, 3))
+
+
+@pytest.mark.parametrize("flood", list("ABCDE"))
+def test_astar_policy_with_forecast_rescues_on_benchmark(flood):
+    bm = benchmark_map(32, "dense", 0)
+    w = HazardWorld(bm.map, FloodConfig(flood))
+    ok = 0
+    for j in range(10):
+        sx, sy, gx, gy = (int(v) for v in bm.pairs[j])
+        w.reset(np.random.default_rng(j), start=(sx, sy), goal=(gx, gy))
+        pol = AStarPolicy(forecast=True)
+        ep = run_episode(w, pol.act)
+        ok += ep.success
+        for x, y in ep.path:
+            assert not bm.map.obstacles[y, x]
+    assert ok == 10
+
+
+def test_astar_now_replans_as_the_flood_grows():
+    bm = benchmark_map(32, "sparse", 0)
+    w = HazardWorld(bm.map, FloodConfig("A"))
+    w.reset(0, start=tuple(int(v) for v in bm.pairs[0][:2]))
+    pol = make_policy("a*-now")
+    run_episode(w, pol.act)
+    assert pol.replans >= 1
+    with pytest.raises(ValueError, match="unknown policy"):
+        make_policy("dijkstra")

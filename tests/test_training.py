@@ -1,0 +1,85 @@
+import json
+
+import pytest
+
+from segway_agent.evaluation import evaluate, wilson
+from segway_agent.policies import LearnedPolicy, make_policy
+from segway_agent.qtable import load_learner
+from segway_agent.train import main as train_main
+from segway_agent.training import TrainConfig, observation_meta, train
+
+SMALL = dict(size=16, flood="A", maps=(0, 1), iterations=30, epoch=10)
+
+
+def test_training_is_deterministic_under_a_seed():
+    a = train(TrainConfig(**SMALL, seed=4), progress=False)
+    b = train(TrainConfig(**SMALL, seed=4), progress=False)
+    c = train(TrainConfig(**SMALL, seed=5), progress=False)
+    assert a.learner.tables == b.learner.tables and a.successes == b.successes
+    assert a.learner.tables != c.learner.tables
+    assert [r["epoch"] for r in a.curve] == [1, 2, 3]
+    assert a.curve[-1]["episodes"] == 60
+
+
+@pytest.mark.parametrize("flood", ["A", "E"])
+def test_interrupted_run_resumes_exactly(tmp_path, flood):
+    cfg = TrainConfig(**{**SMALL, "flood": flood}, seed=2)
+    whole = train(cfg, tmp_path / "whole", checkpoint_every=5, progress=False)
+    part = tmp_path / "part"
+    train(cfg, part, checkpoint_every=5, progress=False, stop_after=13)  # "killed" at 13
+    assert not (part / "qtable.npz").exists() and (part / "checkpoint.npz").exists()
+    resumed = train(cfg, part, checkpoint_every=5, progress=False)
+    assert resumed.learner.tables == whole.learner.tables
+    assert resumed.successes == whole.successes
+    final, meta = load_learner(part / "qtable.npz", expect_observation=observation_meta(cfg.sensors))
+    assert final.tables == whole.learner.tables
+    assert (part / "curve.csv").read_text() == (tmp_path / "whole" / "curve.csv").read_text()
+    assert (part / "curve.png").stat().st_size > 1000
+
+
+def test_resume_refuses_a_different_configuration(tmp_path):
+    train(TrainConfig(**SMALL), tmp_path, progress=False, stop_after=2)
+    with pytest.raises(ValueError, match="different configuration"):
+        train(TrainConfig(**{**SMALL, "iterations": 31}), tmp_path, progress=False)
+
+
+def test_bad_training_config():
+    with pytest.raises(ValueError, match="maps must be benchmark map indices"):
+        TrainConfig(maps=(10,))
+    with pytest.raises(ValueError, match="learner must be one of"):
+        TrainConfig(learner="sarsa")
+    with pytest.raises(ValueError, match=r"unknown training parameter\(s\) \['iteration'\]"):
+        TrainConfig.from_dict({"iteration": 3})
+
+
+def test_learning_beats_random_and_evaluation_is_shared():
+    res = train(TrainConfig(size=16, flood="D", maps=(0, 1, 2), iterations=150, epoch=50, seed=1),
+                progress=False)
+    learned = evaluate(lambda: LearnedPolicy(res.learner), 16, "sparse", "D", maps=(0, 1, 2),
+                       pairs=30, rewards=res.config.rewards)
+    rnd = evaluate(lambda: make_policy("random"), 16, "sparse", "D", maps=(0, 1, 2), pairs=30)
+    astar = evaluate(lambda: make_policy("a*"), 16, "sparse", "D", maps=(0, 1, 2), pairs=30)
+    assert learned.episodes == rnd.episodes == astar.episodes == 90
+    assert astar.rate == 1.0
+    assert learned.rate > rnd.rate + 0.3
+    assert res.curve[-1]["success_rate"] > res.curve[0]["success_rate"]
+
+
+def test_wilson_interval():
+    lo, hi = wilson(50, 100)
+    assert lo == pytest.approx(0.404, abs=1e-3) and hi == pytest.approx(0.596, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+def test_train_cli(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["--size", "16", "--flood", "B", "--maps", "0", "--iterations", "20", "--epoch", "10",
+            "--out", str(out), "--quiet", "--eval-pairs", "5"]
+    assert train_main(argv) == 0
+    text = capsys.readouterr().out
+    assert "greedy policy on 5 standard pairs" in text
+    assert json.loads((out / "evaluation.json").read_text())["episodes"] == 5
+    assert train_main(argv + ["--no-resume"]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert train_main(["--size", "16", "--out", str(tmp_path / "x"), "--alpha", "3", "--quiet"]) == 2
+    assert "alpha must be in" in capsys.readouterr().err
