@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Set everything up, then run the whole test suite. Extra arguments go to pytest.
+# Set everything up, then run the whole test suite (unit and rclpy integration). Extra
+# arguments go to pytest.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 "$PROJECT_ROOT/scripts/setup.sh"
+hazard_overlay
 cd "$PROJECT_ROOT"
 exec "$VENV/bin/python" -m pytest "$@"

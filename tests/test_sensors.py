@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from hazard_sim import FloodConfig, HazardWorld, SensorConfig, generate_map
-from hazard_sim.sensors import ObservationStation, region_bounds, sonar_table
+from hazard_sim.sensors import ObservationStation, observation_key, region_bounds, sonar_table
 
 import reference
 
@@ -28,7 +28,8 @@ def test_sensors_match_naive_reference(seed, kind, window, sonar_range, regions,
         assert np.array_equal(w.station_vector(), reference.station(w.arrival, w.tick, regions, forecast))
         key = w.key()
         assert len(key) == sensors.key_size
-        assert key == (w.proximity().tobytes() + w.sonar().tobytes() + w.station_vector().tobytes())
+        assert key == observation_key(w.proximity().ravel().tolist(), w.sonar().tolist(),
+                                      w.station_vector().tolist())
 
 
 def test_even_window_placement_is_as_documented():

@@ -9,8 +9,17 @@
   <maintainer email="maintainers@hazard-relocation.dev">hazard-relocation maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>hazard_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pil</exec_depend>
+  <!-- gymnasium (hazard_sim.env) has no rosdep key: pip install gymnasium -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -20,6 +20,8 @@ setup(
     entry_points={
         "console_scripts": [
             "hazard_tool = hazard_sim.cli:main",
+            "station = hazard_sim.nodes.station:main",
+            "world = hazard_sim.nodes.world:main",
         ],
     },
 )

@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "segway_agent"
@@ -6,9 +8,11 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["data/*.npz", "data/*.md"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools", "numpy"],
     zip_safe=True,
@@ -18,6 +22,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "agent = segway_agent.nodes.agent:main",
+            "demo = segway_agent.demo:main",
             "train = segway_agent.train:main",
             "benchmark = segway_agent.benchmark:main",
         ],

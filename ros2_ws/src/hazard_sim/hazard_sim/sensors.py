@@ -144,3 +144,11 @@ class ObservationStation:
         x, y = cell
         h, w = shape
         return (y * self.k // h) * self.k + (x * self.k // w)
+
+
+def observation_key(proximity, sonar, station) -> bytes:
+    """The partial observation E = (F, S, station) as the bytes tabular learners index by:
+    the ``n*n`` window codes (row-major, north first), the 4 sonar ranges (N, E, S, W), the
+    ``k*k`` region codes. ``HazardWorld.key()`` is a fast path for the same bytes; the ROS agent
+    builds them from messages with this function."""
+    return bytes(proximity) + bytes(sonar) + bytes(station)

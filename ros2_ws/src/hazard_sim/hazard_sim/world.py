@@ -347,7 +347,8 @@ class HazardWorld:
 
     def key(self) -> bytes:
         """The partial observation E = (F, S, station) as compact bytes, for tabular learners:
-        ``n*n`` window codes, 4 sonar ranges, ``k*k`` region codes (``sensors.key_size``)."""
+        ``n*n`` window codes, 4 sonar ranges, ``k*k`` region codes (``sensors.key_size``);
+        equal to ``sensors.observation_key(proximity(), sonar(), station_vector())``."""
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
         return (self._code[r:r + self._n, c:c + self._n].tobytes()

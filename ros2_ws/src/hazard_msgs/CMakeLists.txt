@@ -1,0 +1,24 @@
+cmake_minimum_required(VERSION 3.8)
+project(hazard_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/AgentPhase.msg"
+  "msg/EpisodeOutcome.msg"
+  "msg/FloodForecast.msg"
+  "msg/FloodState.msg"
+  "msg/HazardRegions.msg"
+  "msg/MoveCommand.msg"
+  "msg/ProximityGrid.msg"
+  "msg/SensorFailure.msg"
+  "msg/SonarRanges.msg"
+  "srv/ResetEpisode.srv"
+  DEPENDENCIES std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

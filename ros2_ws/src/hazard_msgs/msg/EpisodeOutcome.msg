@@ -1,0 +1,17 @@
+# The state of the world's episode. Published latched on reset and when the episode ends.
+
+uint8 RUNNING=0
+uint8 SUCCEEDED=1    # the robot stands on a safe-zone cell
+uint8 FAILED=2       # the robot stands on a hazard cell: the citizen is lost
+uint8 TIMED_OUT=3    # the step limit passed
+
+std_msgs/Header header
+uint8 status
+uint32 episode       # episode counter of this world (1 for the first)
+uint32 tick          # [ticks] ticks elapsed
+uint32 max_steps     # [ticks] the episode's step limit
+uint32 start_x       # [cells] start cell, x = column from the west edge
+uint32 start_y       # [cells] start cell, y = row from the north edge
+uint32 agent_x       # [cells] the robot's cell now
+uint32 agent_y       # [cells]
+string reason

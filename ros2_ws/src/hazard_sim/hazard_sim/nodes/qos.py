@@ -1,0 +1,11 @@
+"""The QoS profiles every node of the graph uses (one place, as turtlesim does)."""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Maps, the flood grid, the forecast, the phase and the outcome: a late joiner (RViz, a test)
+#: gets the last message, as Nav2 publishes its map.
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Per-tick sensor messages and commands: reliable, so lockstep runs never drop a tick.
+STREAM = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)

@@ -1,0 +1,171 @@
+"""Run the whole node graph (world, station, agent) in one process on an executor.
+
+The nodes talk over real DDS topics exactly as separate processes do; a *driver* node plays the
+operator: it fails (and optionally restores) the robot's sensors on ``sensor_failure`` at set
+ticks, and records what the graph says (phases, ticks, the robot's path, frames for a GIF).
+This is what the main job (``segway_agent demo``) and the integration tests use; the launch
+file starts the same three nodes as separate processes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hazard_msgs.msg import AgentPhase, EpisodeOutcome, FloodState, SensorFailure
+from hazard_sim.grid import HAZARD, OBSTACLE
+from hazard_sim.nodes import convert
+from hazard_sim.nodes.qos import LATCHED, STREAM
+
+PHASE_NAMES = {AgentPhase.PERCEPTION: "PERCEPTION", AgentPhase.ACTION: "ACTION",
+               AgentPhase.INSURANCE: "INSURANCE", AgentPhase.SUCCEEDED: "SUCCEEDED",
+               AgentPhase.FAILED: "FAILED"}
+OUTCOME_NAMES = {EpisodeOutcome.RUNNING: "RUNNING", EpisodeOutcome.SUCCEEDED: "SUCCEEDED",
+                 EpisodeOutcome.FAILED: "FAILED", EpisodeOutcome.TIMED_OUT: "TIMED_OUT"}
+
+
+@dataclass
+class GraphRecord:
+    phases: list[tuple[int, str, str, str]] = field(default_factory=list)  # tick, from, to, reason
+    outcome: str = "RUNNING"
+    outcome_reason: str = ""
+    ticks: int = 0
+    path: list[tuple[int, int]] = field(default_factory=list)
+    frames: list[np.ndarray] = field(default_factory=list)
+    failure_published_at: list[tuple[int, float]] = field(default_factory=list)  # tick, wall time
+    phase_received_at: list[tuple[str, float]] = field(default_factory=list)
+
+    @property
+    def phase_sequence(self) -> list[str]:
+        seq = []
+        for _, _, to, _ in self.phases:
+            if not seq or seq[-1] != to:
+                seq.append(to)
+        return seq
+
+
+class Driver(Node):
+    """The operator: fails/restores sensors at ticks; records the run."""
+
+    def __init__(self, fail_at: int | None, restore_at: int | None, record_frames: bool = False,
+                 on_tick: Callable[["Driver", int], None] | None = None, **kwargs) -> None:
+        super().__init__("driver", **kwargs)
+        self.fail_at, self.restore_at = fail_at, restore_at
+        self.record = GraphRecord()
+        self.record_frames = record_frames
+        self.on_tick = on_tick
+        self.map = self.safe = self.flood = None
+        self.agent_cell = None
+        self._failed_sent = self._restored_sent = False
+        self.pub_fail = self.create_publisher(SensorFailure, "sensor_failure", STREAM)
+        self.create_subscription(OccupancyGrid, "map", lambda m: setattr(self, "map", convert.grid_array(m) > 50), LATCHED)
+        self.create_subscription(OccupancyGrid, "safe_zone", lambda m: setattr(self, "safe", convert.grid_array(m) > 50), LATCHED)
+        self.create_subscription(OccupancyGrid, "flood", self._on_flood, LATCHED)
+        self.create_subscription(PoseStamped, "pose", self._on_pose, STREAM)
+        self.create_subscription(FloodState, "flood_state", self._on_state, STREAM)
+        self.create_subscription(AgentPhase, "phase", self._on_phase, LATCHED)
+        self.create_subscription(EpisodeOutcome, "outcome", self._on_outcome, LATCHED)
+        self.done = False
+        self.phase_done = False
+
+    def _on_flood(self, m):
+        self.flood = convert.grid_array(m) > 50
+
+    def _on_pose(self, m):
+        if self.map is not None:
+            self.agent_cell = convert.pose_cell(m, self.map.shape[0], 1.0 if not m else 1.0)
+            self.record.path.append(self.agent_cell)
+
+    def codes(self) -> np.ndarray | None:
+        if self.map is None or self.flood is None:
+            return None
+        c = np.where(self.map, OBSTACLE, 0).astype(np.uint8)
+        c[self.flood] = HAZARD
+        return c
+
+    def _on_state(self, m: FloodState) -> None:
+        self.record.ticks = m.tick
+        if self.fail_at is not None and not self._failed_sent and m.tick >= self.fail_at:
+            self._failed_sent = True
+            self.record.failure_published_at.append((m.tick, time.perf_counter()))
+            self.pub_fail.publish(SensorFailure(failed=True, reason=f"operator: sensors fail at tick {m.tick}"))
+        if self.restore_at is not None and not self._restored_sent and m.tick >= self.restore_at:
+            self._restored_sent = True
+            self.pub_fail.publish(SensorFailure(failed=False, reason=f"operator: sensors restored at tick {m.tick}"))
+        if self.record_frames and self.safe is not None:
+            from hazard_sim import render
+            codes = self.codes()
+            if codes is not None:
+                cell = render.default_cell(codes.shape[1], codes.shape[0])
+                self.record.frames.append(render.rgb(codes, self.safe, self.agent_cell, None, cell))
+        if self.on_tick is not None:
+            self.on_tick(self, m.tick)
+
+    def _on_phase(self, m: AgentPhase) -> None:
+        name = PHASE_NAMES.get(m.phase, str(m.phase))
+        self.record.phases.append((m.tick, PHASE_NAMES.get(m.previous, "?"), name, m.reason))
+        self.record.phase_received_at.append((name, time.perf_counter()))
+        if m.phase in (AgentPhase.SUCCEEDED, AgentPhase.FAILED):
+            self.phase_done = True
+
+    def _on_outcome(self, m: EpisodeOutcome) -> None:
+        self.record.outcome = OUTCOME_NAMES.get(m.status, str(m.status))
+        self.record.outcome_reason = m.reason
+        if m.status != EpisodeOutcome.RUNNING:
+            self.record.ticks = m.tick
+            self.done = True
+
+
+def params(d: dict) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in d.items()]
+
+
+def run_graph(world: dict | None = None, agent: dict | None = None, station: dict | None = None,
+              fail_at: int | None = None, restore_at: int | None = None, timeout: float = 120.0,
+              record_frames: bool = False, on_tick=None, context=None) -> GraphRecord:
+    """Start the three nodes and a driver in this process, spin until the episode ends and the
+    agent reports a terminal phase (or ``timeout`` seconds), and return the record. Needs
+    ``rclpy.init()`` to have been called (on ``context``)."""
+    from hazard_sim.nodes.station import StationNode
+    from hazard_sim.nodes.world import WorldNode
+
+    from .nodes.agent import AgentNode
+
+    world = {"lockstep": True, **(world or {})}
+    kw = {"context": context} if context is not None else {}
+    nodes = []
+    executor = SingleThreadedExecutor(**kw)
+    try:
+        driver = Driver(fail_at, restore_at, record_frames, on_tick, **kw)
+        nodes.append(driver)
+        nodes.append(StationNode(parameter_overrides=params(station or {}), **kw))
+        nodes.append(AgentNode(parameter_overrides=params(agent or {}), **kw))
+        # the world last: its first messages find everyone listening (the latched ones would anyway)
+        nodes.append(WorldNode(parameter_overrides=params(world), **kw))
+        for n in nodes:
+            executor.add_node(n)
+        end = time.monotonic() + timeout
+        grace = None
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+            if driver.done and driver.phase_done:
+                break
+            if driver.done and grace is None:
+                grace = time.monotonic() + 2.0
+            if grace is not None and time.monotonic() > grace:
+                break
+        return driver.record
+    finally:
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown()

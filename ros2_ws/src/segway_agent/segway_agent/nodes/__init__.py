@@ -1,0 +1,1 @@
+"""ROS 2 nodes of segway_agent (need rclpy and hazard_msgs)."""
