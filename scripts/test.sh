@@ -6,4 +6,5 @@ source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 "$PROJECT_ROOT/scripts/setup.sh"
 hazard_overlay
 cd "$PROJECT_ROOT"
+export HAZARD_REQUIRE_ROS=1
 exec "$VENV/bin/python" -m pytest "$@"

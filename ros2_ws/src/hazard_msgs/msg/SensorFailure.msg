@@ -6,3 +6,5 @@
 std_msgs/Header header
 bool failed          # true: sensors fail; false: sensors are restored
 string reason        # optional, for the log and the phase message
+uint32 tick          # [ticks] take effect from this world tick on (0 = now); lets a script fail
+                     # the sensors at an exact tick, even in a lockstep run

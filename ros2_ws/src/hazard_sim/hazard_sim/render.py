@@ -2,7 +2,8 @@
 
 Text symbols: ``.`` free, ``@`` obstacle, ``#`` hazard, ``S`` safe zone, ``G`` the goal
 (safe point), ``R`` the robot. Colours: free light grey, obstacle dark grey, hazard blue, safe
-zone green, goal dark green, robot orange (the report's Figure 1 colours).
+zone green, goal dark green, robot orange with a light orange trail (the report's Figure 1
+colours).
 
 Pillow is needed only for PNG/GIF files.
 """
@@ -25,6 +26,7 @@ PALETTE = np.array([
     [120, 200, 120],  # 3 safe zone
     [30, 120, 50],    # 4 goal
     [250, 140, 20],   # 5 robot
+    [250, 205, 150],  # 6 the robot's trail
 ], dtype=np.uint8)
 
 
@@ -44,21 +46,25 @@ def ansi(codes: np.ndarray, safe: np.ndarray, agent=None, goal=None) -> str:
     return "\n".join("".join(row) for row in chars) + "\n"
 
 
-def rgb(codes: np.ndarray, safe: np.ndarray, agent=None, goal=None, cell: int = 8) -> np.ndarray:
-    """The grid as ``uint8 (h*cell, w*cell, 3)``; the robot is drawn as a disc."""
-    lay = _layers(codes, safe, agent, None if goal is None else goal)
+def rgb(codes: np.ndarray, safe: np.ndarray, agent=None, goal=None, cell: int = 8,
+        trail=None) -> np.ndarray:
+    """The grid as ``uint8 (h*cell, w*cell, 3)``. The robot is an orange disc 1.5 cells wide;
+    ``trail`` (cells visited) is drawn light orange on dry cells."""
+    lay = _layers(codes, safe, None, goal)
+    if trail:
+        t = np.asarray(list(trail), int).reshape(-1, 2)
+        keep = lay[t[:, 1], t[:, 0]] == 0
+        lay[t[keep, 1], t[keep, 0]] = 6
+    img = np.repeat(np.repeat(PALETTE[lay], cell, axis=0), cell, axis=1)
     if agent is not None and agent[0] >= 0:
-        lay[agent[1], agent[0]] = 0 if codes[agent[1], agent[0]] != HAZARD else 2
-        if safe[agent[1], agent[0]]:
-            lay[agent[1], agent[0]] = 3
-    img = PALETTE[lay]
-    img = np.repeat(np.repeat(img, cell, axis=0), cell, axis=1)
-    if agent is not None and agent[0] >= 0:
-        yy, xx = np.mgrid[:cell, :cell]
-        c = (cell - 1) / 2
-        disc = (xx - c) ** 2 + (yy - c) ** 2 <= (max(cell, 2) / 2) ** 2 * 0.9
-        x, y = agent
-        img[y * cell:(y + 1) * cell, x * cell:(x + 1) * cell][disc] = PALETTE[5]
+        h, w = codes.shape
+        r = max(1.0, 0.75 * cell)
+        cy, cx = (agent[1] + 0.5) * cell, (agent[0] + 0.5) * cell
+        y0, y1 = int(max(0, cy - r)), int(min(h * cell, cy + r + 1))
+        x0, x1 = int(max(0, cx - r)), int(min(w * cell, cx + r + 1))
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        disc = (xx + 0.5 - cx) ** 2 + (yy + 0.5 - cy) ** 2 <= r * r
+        img[y0:y1, x0:x1][disc] = PALETTE[5]
     return img
 
 
@@ -104,6 +110,6 @@ def world_ansi(world) -> str:
     return ansi(world.codes(), world.map.safe, world.agent, world.goal)
 
 
-def world_rgb(world, cell: int | None = None) -> np.ndarray:
+def world_rgb(world, cell: int | None = None, trail=None) -> np.ndarray:
     cell = default_cell(world.map.width, world.map.height) if cell is None else cell
-    return rgb(world.codes(), world.map.safe, world.agent, world.goal, cell)
+    return rgb(world.codes(), world.map.safe, world.agent, world.goal, cell, trail)

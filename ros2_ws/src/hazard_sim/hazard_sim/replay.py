@@ -72,7 +72,7 @@ def run_episode(world: HazardWorld, policy: Policy, record: bool = False,
         world.step(policy(world))
         path.append(world.agent)
         if record:
-            frames.append(render.world_rgb(world, cell))
+            frames.append(render.world_rgb(world, cell, trail=path))
         if on_tick is not None:
             on_tick(world)
     return Episode(world.status, world.tick, path, frames)

@@ -64,10 +64,13 @@ class Driver(Node):
         self.record_frames = record_frames
         self.on_tick = on_tick
         self.map = self.safe = self.flood = None
+        self.resolution = 1.0
         self.agent_cell = None
-        self._failed_sent = self._restored_sent = False
+        self._pending: dict[tuple[int, int], dict] = {}
+        self._shown = None
+        self._scheduled = False
         self.pub_fail = self.create_publisher(SensorFailure, "sensor_failure", STREAM)
-        self.create_subscription(OccupancyGrid, "map", lambda m: setattr(self, "map", convert.grid_array(m) > 50), LATCHED)
+        self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
         self.create_subscription(OccupancyGrid, "safe_zone", lambda m: setattr(self, "safe", convert.grid_array(m) > 50), LATCHED)
         self.create_subscription(OccupancyGrid, "flood", self._on_flood, LATCHED)
         self.create_subscription(PoseStamped, "pose", self._on_pose, STREAM)
@@ -77,38 +80,63 @@ class Driver(Node):
         self.done = False
         self.phase_done = False
 
-    def _on_flood(self, m):
-        self.flood = convert.grid_array(m) > 50
-
-    def _on_pose(self, m):
-        if self.map is not None:
-            self.agent_cell = convert.pose_cell(m, self.map.shape[0], 1.0 if not m else 1.0)
-            self.record.path.append(self.agent_cell)
-
     def codes(self) -> np.ndarray | None:
+        """The cell codes of the last complete tick (FREE/OBSTACLE/HAZARD), or None."""
         if self.map is None or self.flood is None:
             return None
         c = np.where(self.map, OBSTACLE, 0).astype(np.uint8)
         c[self.flood] = HAZARD
         return c
 
+    def _on_map(self, m):
+        self.map = convert.grid_array(m) > 50
+        self.resolution = m.info.resolution
+
+    # A tick's messages share one header stamp; a tick is complete once its flood_state, flood
+    # grid and pose are all in, whatever order they arrived in.
+    def _on_flood(self, m):
+        self._collect(m.header.stamp, flood=convert.grid_array(m) > 50)
+
+    def _on_pose(self, m):
+        self._collect(m.header.stamp, pose=m)
+
     def _on_state(self, m: FloodState) -> None:
-        self.record.ticks = m.tick
-        if self.fail_at is not None and not self._failed_sent and m.tick >= self.fail_at:
-            self._failed_sent = True
-            self.record.failure_published_at.append((m.tick, time.perf_counter()))
-            self.pub_fail.publish(SensorFailure(failed=True, reason=f"operator: sensors fail at tick {m.tick}"))
-        if self.restore_at is not None and not self._restored_sent and m.tick >= self.restore_at:
-            self._restored_sent = True
-            self.pub_fail.publish(SensorFailure(failed=False, reason=f"operator: sensors restored at tick {m.tick}"))
+        self.record.ticks = max(self.record.ticks, m.tick)
+        if not self._scheduled:
+            # schedule on the first tick seen: the agent applies each at its exact tick, so a
+            # lockstep run is deterministic
+            self._scheduled = True
+            for tick, failed in ((self.fail_at, True), (self.restore_at, False)):
+                if tick is None:
+                    continue
+                what = "fail" if failed else "restored"
+                self.record.failure_published_at.append((tick, time.perf_counter()))
+                self.pub_fail.publish(SensorFailure(failed=failed, tick=int(tick),
+                                                    reason=f"operator: sensors {what} at tick {tick}"))
+        self._collect(m.header.stamp, tick=m.tick)
+
+    def _collect(self, stamp, **items) -> None:
+        key = (stamp.sec, stamp.nanosec)
+        d = self._pending.setdefault(key, {})
+        d.update(items)
+        if not {"tick", "pose", "flood"} <= d.keys():
+            return
+        for k in [k for k in self._pending if k <= key]:
+            del self._pending[k]
+        if self.map is None or d["tick"] == self._shown:
+            return  # a lockstep heartbeat re-sent a tick already shown
+        self._shown = d["tick"]
+        self.flood = d["flood"]
+        self.agent_cell = convert.pose_cell(d["pose"], self.map.shape[0], self.resolution)
+        self.record.path.append(self.agent_cell)
         if self.record_frames and self.safe is not None:
             from hazard_sim import render
             codes = self.codes()
-            if codes is not None:
-                cell = render.default_cell(codes.shape[1], codes.shape[0])
-                self.record.frames.append(render.rgb(codes, self.safe, self.agent_cell, None, cell))
+            cell = render.default_cell(codes.shape[1], codes.shape[0])
+            self.record.frames.append(render.rgb(codes, self.safe, self.agent_cell, None, cell,
+                                                  trail=self.record.path))
         if self.on_tick is not None:
-            self.on_tick(self, m.tick)
+            self.on_tick(self, d["tick"])
 
     def _on_phase(self, m: AgentPhase) -> None:
         name = PHASE_NAMES.get(m.phase, str(m.phase))

@@ -69,6 +69,7 @@ class AgentNode(Node):
                                f"({meta.get('n_states', '?')} states)")
 
         self.latest: dict[str, object] = {}
+        self.scheduled: list[tuple[int, bool, str]] = []  # (tick, failed, reason)
         self.episode = 0
         self.acted_tick = -1
         self._mismatch_logged = False
@@ -99,12 +100,21 @@ class AgentNode(Node):
         return -1 if st is None else st.tick
 
     def _on_failure(self, msg: SensorFailure) -> None:
-        t = self.machine.on_sensor_failure(msg.failed, max(self.tick, 0), msg.reason)
+        if msg.tick > max(self.tick, 0):
+            self.scheduled.append((msg.tick, msg.failed, msg.reason))
+            self.scheduled.sort(key=lambda e: e[0])
+            self.get_logger().info(f"sensor {'failure' if msg.failed else 'restore'} scheduled "
+                                   f"for tick {msg.tick}")
+            return
+        self._apply_failure(msg.failed, max(self.tick, 0), msg.reason)
+        self._maybe_act()
+
+    def _apply_failure(self, failed: bool, tick: int, reason: str) -> None:
+        t = self.machine.on_sensor_failure(failed, tick, reason)
         if t is not None:
             self._publish(t)
-            self._maybe_act()
         else:
-            self.get_logger().info(f"sensor {'failure' if msg.failed else 'restore'} noted in phase "
+            self.get_logger().info(f"sensor {'failure' if failed else 'restore'} noted in phase "
                                    f"{self.machine.phase.name}")
 
     def _on_outcome(self, msg: EpisodeOutcome) -> None:
@@ -113,6 +123,7 @@ class AgentNode(Node):
                 if self.episode:
                     self.machine.reset()
                     self.astar.reset()
+                    self.scheduled.clear()
                     self._publish(Transition(Phase.PERCEPTION, Phase.PERCEPTION,
                                              f"episode {msg.episode}: waiting for a hazard signal", 0))
                 self.episode = msg.episode
@@ -162,6 +173,12 @@ class AgentNode(Node):
         st = self.latest["flood_state"]
         if st.episode != self.episode:
             return
+        while self.scheduled and self.scheduled[0][0] <= t:
+            _, failed, reason = self.scheduled.pop(0)
+            self._apply_failure(failed, t, reason)
+            phase = self.machine.phase
+            if phase.terminal:
+                return
         if phase == Phase.PERCEPTION:
             if not self._same_tick("hazard_regions"):
                 return

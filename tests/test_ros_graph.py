@@ -1,0 +1,268 @@
+"""rclpy integration tests: the node graph over real DDS topics (on loopback, own domain).
+
+Needs the ROS wheels and the built workspace (``scripts/test.sh`` provides both and sets
+HAZARD_REQUIRE_ROS=1, so a missing piece fails instead of skipping)."""
+
+import ast
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import rclpy
+    from rclpy.node import Node
+
+    import hazard_msgs.msg  # noqa: F401
+except ImportError as exc:  # pragma: no cover - only without the ROS set-up
+    if os.environ.get("HAZARD_REQUIRE_ROS") == "1":
+        raise
+    pytest.skip(f"ROS 2 not set up ({exc}): run scripts/test.sh", allow_module_level=True)
+
+from hazard_msgs.msg import (AgentPhase, EpisodeOutcome, FloodForecast, HazardRegions,
+                             ProximityGrid, SensorFailure, SonarRanges)
+from hazard_msgs.srv import ResetEpisode
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from rclpy.executors import SingleThreadedExecutor
+
+from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map
+from hazard_sim.nodes import convert
+from hazard_sim.nodes.qos import LATCHED, STREAM
+from hazard_sim.nodes.station import StationNode
+from hazard_sim.nodes.world import PARAMETERS, WorldNode
+from segway_agent.graph import params, run_graph
+from segway_agent.nodes.agent import DEFAULT_QTABLE
+from segway_agent.policies import AStarPolicy, LearnedPolicy
+from segway_agent.qtable import load_learner
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTALL = ROOT / "ros2_ws" / "install"
+
+
+@pytest.fixture
+def ctx():
+    c = rclpy.Context()
+    rclpy.init(context=c)
+    yield c
+    rclpy.try_shutdown(context=c)
+
+
+WORLD = {"size": 32, "density": "sparse", "map_index": 0, "flood_type": "A", "seed": 1,
+         "pair_index": 0}
+
+
+def test_phases_perception_action_insurance_and_back(ctx):
+    rec = run_graph(world=WORLD, fail_at=5, restore_at=12, timeout=60, context=ctx)
+    assert rec.phase_sequence == ["PERCEPTION", "ACTION", "INSURANCE", "ACTION", "SUCCEEDED"]
+    ticks = {to: tick for tick, frm, to, _ in rec.phases if frm != to}
+    assert ticks["INSURANCE"] == 5
+    assert [t for t, f, to, _ in rec.phases if f == "INSURANCE" and to == "ACTION"] == [12]
+    assert rec.outcome == "SUCCEEDED"
+    reasons = [r for _, _, _, r in rec.phases]
+    assert any("sensor failure" in r for r in reasons) and any("restored" in r for r in reasons)
+
+
+def engine_replay(fail_at: int):
+    """What the graph should do, computed with the engine, planner and learner alone."""
+    bm = benchmark_map(32, "sparse", 0)
+    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig())
+    sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
+    w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
+    astar = AStarPolicy(forecast=False)
+    learned = LearnedPolicy(load_learner(DEFAULT_QTABLE)[0])
+    path = [w.agent]
+    while not w.done:
+        if w.tick < fail_at:
+            a = astar.act_full(w.codes(), w.agent, w.map.safe, w.goal, None, w.tick)
+        else:
+            a = learned.act(w)
+        w.step(a)
+        path.append(w.agent)
+    return path, w.status.name
+
+
+@pytest.mark.parametrize("fail_at, outcome", [(12, "SUCCEEDED"), (8, "FAILED")])
+def test_lockstep_is_deterministic_and_matches_the_engine(ctx, fail_at, outcome):
+    """Same seed, same run, twice; and step for step what engine + A* + Q-tables do alone
+    (so the nodes only translate). Failing at tick 8 the learned policy loses the citizen."""
+    a = run_graph(world=WORLD, fail_at=fail_at, timeout=60, context=ctx)
+    b = run_graph(world=WORLD, fail_at=fail_at, timeout=60, context=ctx)
+    assert a.outcome == outcome
+    assert a.path == b.path and a.phases == b.phases and a.ticks == b.ticks
+    path, status = engine_replay(fail_at)
+    assert a.path == path and a.outcome == status
+
+
+class Probe(Node):
+    def __init__(self, **kw):
+        super().__init__("probe", **kw)
+        self.got = {}
+        for name, typ, qos in (("map", OccupancyGrid, LATCHED), ("flood", OccupancyGrid, LATCHED),
+                               ("safe_zone", OccupancyGrid, LATCHED),
+                               ("flood_forecast", FloodForecast, LATCHED), ("proximity", ProximityGrid, STREAM),
+                               ("sonar", SonarRanges, STREAM), ("pose", PoseStamped, STREAM),
+                               ("hazard_regions", HazardRegions, STREAM), ("outcome", EpisodeOutcome, LATCHED),
+                               ("phase", AgentPhase, LATCHED)):
+            self.create_subscription(typ, name, self._cb(name), qos)
+
+    def _cb(self, name):
+        return lambda m: self.got.setdefault(name, []).append(m)
+
+
+def spin_until(executor, cond, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not cond():
+        executor.spin_once(timeout_sec=0.05)
+    return cond()
+
+
+def test_topics_carry_correctly_sized_data(ctx):
+    ex = SingleThreadedExecutor(context=ctx)
+    probe = Probe(context=ctx)
+    station = StationNode(context=ctx)
+    world = WorldNode(context=ctx, parameter_overrides=params({**WORLD, "size": 64, "flood_type": "C",
+                                                               "lockstep": True}))
+    for n in (probe, station, world):
+        ex.add_node(n)
+    try:
+        need = {"map", "flood", "safe_zone", "flood_forecast", "proximity", "sonar", "pose",
+                "hazard_regions", "outcome"}
+        assert spin_until(ex, lambda: need <= probe.got.keys()), need - probe.got.keys()
+        g = probe.got
+        m = g["map"][-1]
+        assert (m.info.width, m.info.height, len(m.data)) == (64, 64, 4096)
+        obst = convert.grid_array(m) > 50
+        assert np.array_equal(obst, benchmark_map(64, "sparse", 0).map.obstacles)  # north up, un-flipped
+        assert convert.grid_array(g["safe_zone"][-1])[:, :4].min() == 100
+        assert len(g["flood"][-1].data) == 4096
+        fc = g["flood_forecast"][-1]
+        assert (fc.width, fc.height, len(fc.arrival)) == (64, 64, 4096)
+        p = g["proximity"][-1]
+        assert p.size == 8 and len(p.cells) == 64 and set(bytes(p.cells)) <= {0, 1, 2}
+        s = g["sonar"][-1]
+        assert all(1 <= v <= s.max_range == 8 for v in (s.north, s.east, s.south, s.west))
+        r = g["hazard_regions"][-1]
+        assert r.regions_per_side == 2 and len(r.regions) == 4 and set(bytes(r.regions)) <= {0, 1, 2}
+        x, y = convert.pose_cell(g["pose"][-1], 64, 1.0)
+        sx, sy = (int(v) for v in benchmark_map(64, "sparse", 0).pairs[0][:2])
+        assert (x, y) == (sx, sy)
+        assert g["outcome"][-1].status == EpisodeOutcome.RUNNING
+
+        # the reset service: a new episode from another pair, without restarting
+        cli = probe.create_client(ResetEpisode, "reset")
+        assert cli.wait_for_service(timeout_sec=10)
+        fut = cli.call_async(ResetEpisode.Request(seed=7, map_index=-1, pair_index=3, flood_type="E"))
+        assert spin_until(ex, fut.done)
+        res = fut.result()
+        assert res.success and res.episode == 2, res.message
+        assert (res.start_x, res.start_y) == tuple(int(v) for v in benchmark_map(64, "sparse", 0).pairs[3][:2])
+        assert spin_until(ex, lambda: any(o.episode == 2 for o in g["outcome"]))
+        bad = cli.call_async(ResetEpisode.Request(seed=-1, map_index=-1, pair_index=-1, flood_type="Q"))
+        assert spin_until(ex, bad.done)
+        assert not bad.result().success and "flood_type must be one of" in bad.result().message
+    finally:
+        for n in (probe, station, world):
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+
+
+def test_bad_world_parameter_is_refused_in_process(ctx):
+    from rclpy.exceptions import InvalidParameterValueException
+    with pytest.raises(InvalidParameterValueException, match="flood_type must be one of"):
+        WorldNode(context=ctx, parameter_overrides=params({"flood_type": "Z"}))
+
+
+# --- separate processes from the installed executables, as `ros2 run` starts them ----------
+
+def exe(pkg, name):
+    p = INSTALL / pkg / "lib" / pkg / name
+    assert p.exists(), f"{p} missing: build the workspace (scripts/setup.sh)"
+    return str(p)
+
+
+def start(pkg, name, *ros_args):
+    args = [exe(pkg, name)]
+    if ros_args:
+        args += ["--ros-args", *[a for kv in ros_args for a in ("-p", kv)]]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def stop(proc, sig=signal.SIGINT, timeout=15):
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err
+
+
+def test_separate_processes_reach_safety_and_exit_cleanly_on_sigint(ctx):
+    procs = [start("hazard_sim", "world", "lockstep:=true", "seed:=1", "pair_index:=0"),
+             start("hazard_sim", "station"),
+             start("segway_agent", "agent")]
+    ex = SingleThreadedExecutor(context=ctx)
+    probe = Probe(context=ctx)
+    fail = probe.create_publisher(SensorFailure, "sensor_failure", STREAM)
+    ex.add_node(probe)
+    try:
+        def phase_seen(p):
+            return any(m.phase == p for m in probe.got.get("phase", []))
+        assert spin_until(ex, lambda: phase_seen(AgentPhase.ACTION), timeout=30), probe.got.get("phase")
+        fail.publish(SensorFailure(failed=True, reason="test"))
+        assert spin_until(ex, lambda: phase_seen(AgentPhase.INSURANCE), timeout=20)
+        assert spin_until(ex, lambda: phase_seen(AgentPhase.SUCCEEDED) or phase_seen(AgentPhase.FAILED),
+                          timeout=60)
+        assert probe.got["outcome"][-1].status in (EpisodeOutcome.SUCCEEDED, EpisodeOutcome.FAILED)
+    finally:
+        ex.remove_node(probe)
+        probe.destroy_node()
+        ex.shutdown()
+        results = [stop(p) for p in procs]
+    for (rc, out, err), name in zip(results, ("world", "station", "agent")):
+        assert rc == 0, f"{name} exited {rc}: {err[-2000:]}"
+        assert "Traceback" not in err, f"{name}: {err[-2000:]}"
+
+
+@pytest.mark.parametrize("pkg, name, arg, words", [
+    ("hazard_sim", "world", "size:=4", ["size"]),
+    ("hazard_sim", "world", "flood_type:=Z", ["flood_type must be one of"]),
+    ("hazard_sim", "world", "map_file:=/nonexistent.map", ["map_file", "/nonexistent.map"]),
+    ("hazard_sim", "station", "regions:=0", ["regions"]),
+    ("segway_agent", "agent", "qtable:=/nonexistent.npz", ["no such Q-table file", "/nonexistent.npz"]),
+    ("segway_agent", "agent", "regions:=4", ["observation configuration does not match", "regions"]),
+])
+def test_bad_parameters_are_refused_with_a_clear_message(pkg, name, arg, words):
+    p = start(pkg, name, arg)
+    try:
+        out, err = p.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        pytest.fail(f"{name} {arg} kept running")
+    assert p.returncode == 2, err
+    for w in words:
+        assert w in err, err
+    assert "Traceback" not in err
+
+
+def test_launch_file_names_real_executables_and_parameters():
+    """`launch` is not installable here: check the launch file against what the nodes declare."""
+    path = ROOT / "ros2_ws/src/segway_agent/launch/relocation.launch.py"
+    tree = ast.parse(path.read_text())
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "Node"]
+    found = {(kw.value.value) for c in calls for kw in c.keywords if kw.arg == "executable"}
+    assert found == {"world", "station", "agent"}
+    for pkg, e in (("hazard_sim", "world"), ("hazard_sim", "station"), ("segway_agent", "agent")):
+        exe(pkg, e)
+    assert (INSTALL / "segway_agent/share/segway_agent/launch/relocation.launch.py").exists()
+    ns = {}
+    src = path.read_text().split("def _params")[0]
+    exec(compile(ast.parse("\n".join(l for l in src.splitlines() if not l.startswith(("from launch", "import launch")))), str(path), "exec"), ns)
+    assert set(ns["WORLD_ARGS"]) <= set(PARAMETERS)
+    from hazard_sim.nodes.station import StationNode as S  # noqa: F401
+    assert set(ns["STATION_ARGS"]) == {"regions", "forecast"}
+    assert set(ns["AGENT_ARGS"]) == {"qtable", "boarding_ticks"}
