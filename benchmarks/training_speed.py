@@ -9,6 +9,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 import platform
 import shutil
@@ -44,8 +46,10 @@ def benchmark_wall(workers: int, out: str) -> float:
     from segway_agent.benchmark import main as bench
 
     t0 = time.perf_counter()
-    bench(["--sizes", "32", "64", "--floods", "A", "C", "D", "--methods", "double-q", "q-learning",
-           "--iterations", "60", "--pairs", "10", "--workers", str(workers), "--out", out, "--quiet"])
+    with contextlib.redirect_stdout(io.StringIO()):
+        bench(["--sizes", "32", "64", "--floods", "A", "C", "D", "--methods", "double-q", "q-learning",
+               "--iterations", "60", "--pairs", "10", "--workers", str(workers), "--out", out,
+               "--quiet"])
     return time.perf_counter() - t0
 
 

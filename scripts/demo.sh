@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Set everything up, then run the main job: one episode on the default scenario (a 32x32 sparse
-# benchmark map, central ping A), printed as it ends, with a GIF of the run under out/.
+# Set everything up, then run the main job: the ROS 2 graph (world, observation station, agent)
+# on the default scenario (32x32 sparse benchmark map 0, central ping A). The sensors fail at
+# tick 12; the run is shown as it goes and ends with the outcome and a GIF under out/.
+# Extra arguments go to the demo (see: scripts/demo.sh --help).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 "$PROJECT_ROOT/scripts/setup.sh"
+hazard_overlay
 cd "$PROJECT_ROOT"
-mkdir -p out
-exec "$VENV/bin/python" -m hazard_sim replay --size 32 --density sparse --flood A --seed 1 \
-  --gif out/demo.gif "$@"
+exec "$VENV/bin/python" -m segway_agent.demo --gif out/demo.gif "$@"

@@ -115,7 +115,7 @@ class ObservationStation:
         self._cols = region_bounds(w, self.k)
         self.first_arrival = np.full(self.k * self.k, NEVER, np.int64)
         self._changes: list[int] = []
-        self._by_interval: dict[int, np.ndarray] = {}
+        self._by_interval: dict[int, tuple[np.ndarray, bytes]] = {}
 
     def prepare(self, arrival: np.ndarray) -> None:
         fa = np.array([arrival[r0:r1, c0:c1].min() if r1 > r0 and c1 > c0 else NEVER
@@ -124,7 +124,7 @@ class ObservationStation:
         finite = fa[fa < NEVER]
         # the vector is constant between consecutive change ticks: cache one per interval
         self._changes = sorted(set((finite - self.forecast).tolist()) | set(finite.tolist()))
-        self._by_interval: dict[int, np.ndarray] = {}
+        self._by_interval: dict[int, tuple[np.ndarray, bytes]] = {}
 
     def compute(self, t: int) -> np.ndarray:
         """The vector at tick ``t``, computed afresh (no cache)."""
@@ -133,12 +133,20 @@ class ObservationStation:
 
     def vector(self, t: int) -> np.ndarray:
         """The vector at tick ``t`` (read-only, shared: copy to keep)."""
+        return self._entry(t)[0]
+
+    def vector_bytes(self, t: int) -> bytes:
+        """``vector(t).tobytes()``, cached."""
+        return self._entry(t)[1]
+
+    def _entry(self, t: int) -> tuple[np.ndarray, bytes]:
         i = bisect_right(self._changes, t)
-        vec = self._by_interval.get(i)
-        if vec is None:
-            vec = self._by_interval[i] = self.compute(t)
+        e = self._by_interval.get(i)
+        if e is None:
+            vec = self.compute(t)
             vec.setflags(write=False)
-        return vec
+            e = self._by_interval[i] = (vec, vec.tobytes())
+        return e
 
     def region_of(self, cell: tuple[int, int], shape: tuple[int, int]) -> int:
         x, y = cell

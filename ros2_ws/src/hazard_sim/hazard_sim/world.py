@@ -353,7 +353,7 @@ class HazardWorld:
         c = self._x + self._pad - self._half
         return (self._code[r:r + self._n, c:c + self._n].tobytes()
                 + self._sonar_bytes[self._y * self.map.width + self._x]
-                + self.station.vector(self.tick).tobytes())
+                + self.station.vector_bytes(self.tick))
 
     def hazard_mask(self) -> np.ndarray:
         """``bool (h, w)``: cells that are hazard now."""

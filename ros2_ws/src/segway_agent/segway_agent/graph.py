@@ -43,6 +43,13 @@ class GraphRecord:
     frames: list[np.ndarray] = field(default_factory=list)
     failure_published_at: list[tuple[int, float]] = field(default_factory=list)  # tick, wall time
     phase_received_at: list[tuple[str, float]] = field(default_factory=list)
+    tick_times: list[float] = field(default_factory=list)  # perf_counter at each complete tick
+
+    @property
+    def ticks_per_second(self) -> float:
+        """Steady-state rate: ticks between the first and last complete tick over that time."""
+        t = self.tick_times
+        return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else float("nan")
 
     @property
     def phase_sequence(self) -> list[str]:
@@ -57,8 +64,12 @@ class Driver(Node):
     """The operator: fails/restores sensors at ticks; records the run."""
 
     def __init__(self, fail_at: int | None, restore_at: int | None, record_frames: bool = False,
-                 on_tick: Callable[["Driver", int], None] | None = None, **kwargs) -> None:
+                 on_tick: Callable[["Driver", int], None] | None = None, immediate: bool = False,
+                 **kwargs) -> None:
+        """immediate: publish each failure/restore (tick 0: "now") when the world reaches its
+        tick, as an operator would, instead of scheduling it for the exact tick up front."""
         super().__init__("driver", **kwargs)
+        self.immediate = immediate
         self.fail_at, self.restore_at = fail_at, restore_at
         self.record = GraphRecord()
         self.record_frames = record_frames
@@ -69,6 +80,7 @@ class Driver(Node):
         self._pending: dict[tuple[int, int], dict] = {}
         self._shown = None
         self._scheduled = False
+        self._sent: set = set()
         self.pub_fail = self.create_publisher(SensorFailure, "sensor_failure", STREAM)
         self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
         self.create_subscription(OccupancyGrid, "safe_zone", lambda m: setattr(self, "safe", convert.grid_array(m) > 50), LATCHED)
@@ -102,7 +114,13 @@ class Driver(Node):
 
     def _on_state(self, m: FloodState) -> None:
         self.record.ticks = max(self.record.ticks, m.tick)
-        if not self._scheduled:
+        if self.immediate:
+            for tick, failed in ((self.fail_at, True), (self.restore_at, False)):
+                if tick is not None and m.tick >= tick and (tick, failed) not in self._sent:
+                    self._sent.add((tick, failed))
+                    self.record.failure_published_at.append((m.tick, time.perf_counter()))
+                    self.pub_fail.publish(SensorFailure(failed=failed, reason=f"operator at tick {m.tick}"))
+        elif not self._scheduled:
             # schedule on the first tick seen: the agent applies each at its exact tick, so a
             # lockstep run is deterministic
             self._scheduled = True
@@ -126,6 +144,7 @@ class Driver(Node):
         if self.map is None or d["tick"] == self._shown:
             return  # a lockstep heartbeat re-sent a tick already shown
         self._shown = d["tick"]
+        self.record.tick_times.append(time.perf_counter())
         self.flood = d["flood"]
         self.agent_cell = convert.pose_cell(d["pose"], self.map.shape[0], self.resolution)
         self.record.path.append(self.agent_cell)
@@ -159,7 +178,8 @@ def params(d: dict) -> list[Parameter]:
 
 def run_graph(world: dict | None = None, agent: dict | None = None, station: dict | None = None,
               fail_at: int | None = None, restore_at: int | None = None, timeout: float = 120.0,
-              record_frames: bool = False, on_tick=None, context=None) -> GraphRecord:
+              record_frames: bool = False, on_tick=None, context=None,
+              immediate: bool = False) -> GraphRecord:
     """Start the three nodes and a driver in this process, spin until the episode ends and the
     agent reports a terminal phase (or ``timeout`` seconds), and return the record. Needs
     ``rclpy.init()`` to have been called (on ``context``)."""
@@ -173,7 +193,7 @@ def run_graph(world: dict | None = None, agent: dict | None = None, station: dic
     nodes = []
     executor = SingleThreadedExecutor(**kw)
     try:
-        driver = Driver(fail_at, restore_at, record_frames, on_tick, **kw)
+        driver = Driver(fail_at, restore_at, record_frames, on_tick, immediate, **kw)
         nodes.append(driver)
         nodes.append(StationNode(parameter_overrides=params(station or {}), **kw))
         nodes.append(AgentNode(parameter_overrides=params(agent or {}), **kw))

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 import random
+from operator import add
 from dataclasses import asdict, dataclass, fields
 from typing import Hashable
 
@@ -144,7 +145,8 @@ class TabularLearner:
         self.episodes = 0
         self.updates = 0
         self._zero = (float(self.config.q_init),) * n_actions
-        self._actions = range(n_actions)
+        self._alpha_const = self.config.alpha if self.config.alpha_visits == 0.0 else None
+        self._bounded = self.config.bounded
 
     # --- values and actions ------------------------------------------------------------------
     def values(self, state: State) -> list[float]:
@@ -154,8 +156,10 @@ class TabularLearner:
     def _argmax(self, q) -> int:
         """Index of the largest value, ties broken uniformly at random (seeded)."""
         m = max(q)
+        if q.count(m) == 1:  # the common case: no list built
+            return q.index(m)
         best = [i for i, v in enumerate(q) if v == m]
-        return best[0] if len(best) == 1 else best[int(self.rng.random() * len(best))]
+        return best[int(self.rng.random() * len(best))]
 
     def greedy(self, state: State) -> int:
         return self._argmax(self.values(state))
@@ -190,22 +194,18 @@ class TabularLearner:
         counts[action] += 1
         return self.config.alpha / counts[action] ** omega
 
-    def _row(self, t: int, state: State) -> list[float]:
-        row = self.tables[t].get(state)
-        if row is None:
-            row = self.tables[t][state] = list(self._zero)
-        return row
-
     def update(self, s: State, a: int, r: float, s2: State, terminal: bool) -> float:
         """Learn from one transition; returns the TD error (target - Q before the update)."""
         raise NotImplementedError
 
     def _apply(self, t: int, s: State, a: int, target: float) -> float:
-        row = self._row(t, s)
+        row = self.tables[t].get(s)
+        if row is None:
+            row = self.tables[t][s] = list(self._zero)
         q = row[a]
         err = target - q
-        step = self._alpha(t, s, a) * err
-        if self.config.bounded:
+        step = (self._alpha_const if self._alpha_const is not None else self._alpha(t, s, a)) * err
+        if self._bounded:
             step *= 1.0 - q
         row[a] = q + step
         self.updates += 1
@@ -250,21 +250,19 @@ class DoubleQLearner(TabularLearner):
     def __init__(self, n_actions: int, config: LearnerConfig | None = None, seed: int | None = 0):
         super().__init__(n_actions, config, seed)
         self._next_table = 0
+        self._coin = self.config.update_rule == "random"
 
     def values(self, state: State):
         qa = self.tables[0].get(state, self._zero)
         qb = self.tables[1].get(state, self._zero)
-        return [x + y for x, y in zip(qa, qb)]
-
-    def pick_table(self) -> int:
-        if self.config.update_rule == "alternate":
-            t = self._next_table
-            self._next_table = 1 - t
-            return t
-        return 0 if self.rng.random() < 0.5 else 1
+        return list(map(add, qa, qb))
 
     def update(self, s, a, r, s2, terminal):
-        t = self.pick_table()
+        if self._coin:
+            t = 0 if self.rng.random() < 0.5 else 1
+        else:
+            t = self._next_table
+            self._next_table = 1 - t
         if terminal:
             target = r
         else:

@@ -1,0 +1,31 @@
+# hazard-relocation on a real ROS 2 Jazzy install: rosdep resolves the packages' dependencies,
+# colcon builds the workspace, and the default command runs the main job headless.
+#
+#   docker build -f docker/Dockerfile -t hazard-relocation .
+#   docker run --rm -v "$PWD/out:/out" hazard-relocation                  # the main job, GIF in ./out
+#   docker run --rm -it hazard-relocation ros2 launch segway_agent relocation.launch.py
+#   docker run --rm -it hazard-relocation bash                          # ros2 topic pub ... by hand
+FROM ros:jazzy-ros-base
+
+SHELL ["/bin/bash", "-o", "pipefail", "-c"]
+# DDS stays inside the container's loopback unless you override it
+ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
+    PYTHONUNBUFFERED=1
+
+WORKDIR /ws
+COPY ros2_ws/src src
+RUN apt-get update \
+ && rosdep update --rosdistro jazzy \
+ && rosdep install --from-paths src --ignore-src --rosdistro jazzy -y \
+ && apt-get install -y --no-install-recommends python3-pip \
+ && rm -rf /var/lib/apt/lists/*
+# gymnasium has no rosdep key; only hazard_sim.env (the Gymnasium environment) needs it
+RUN pip3 install --no-cache-dir --break-system-packages 'gymnasium>=1.0,<2'
+RUN source /opt/ros/jazzy/setup.bash \
+ && colcon build --cmake-args -DBUILD_TESTING=OFF \
+ && rm -rf build log
+
+COPY docker/entrypoint.sh /entrypoint.sh
+RUN chmod +x /entrypoint.sh && mkdir -p /out
+ENTRYPOINT ["/entrypoint.sh"]
+CMD ["ros2", "run", "segway_agent", "demo", "--gif", "/out/demo.gif"]
