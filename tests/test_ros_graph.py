@@ -201,14 +201,16 @@ def stop(proc, sig=signal.SIGINT, timeout=15):
     return proc.returncode, out, err
 
 
-def test_separate_processes_reach_safety_and_exit_cleanly_on_sigint(ctx):
-    procs = [start("hazard_sim", "world", "lockstep:=true", "seed:=1", "pair_index:=0"),
-             start("hazard_sim", "station"),
-             start("segway_agent", "agent")]
+def test_separate_processes_switch_phases_end_and_exit_cleanly_on_sigint(ctx):
+    """Real time at 10 ticks/s so the episode outlasts start-up; the probe listens first, and
+    the agent and station start before the world, which does not wait for them."""
     ex = SingleThreadedExecutor(context=ctx)
     probe = Probe(context=ctx)
     fail = probe.create_publisher(SensorFailure, "sensor_failure", STREAM)
     ex.add_node(probe)
+    procs = [start("segway_agent", "agent"), start("hazard_sim", "station")]
+    spin_until(ex, lambda: False, timeout=1.0)
+    procs.insert(0, start("hazard_sim", "world", "tick_rate:=10.0", "seed:=1", "pair_index:=0"))
     try:
         def phase_seen(p):
             return any(m.phase == p for m in probe.got.get("phase", []))
@@ -223,7 +225,7 @@ def test_separate_processes_reach_safety_and_exit_cleanly_on_sigint(ctx):
         probe.destroy_node()
         ex.shutdown()
         results = [stop(p) for p in procs]
-    for (rc, out, err), name in zip(results, ("world", "station", "agent")):
+    for (rc, out, err), name in zip(results, ("world", "agent", "station")):
         assert rc == 0, f"{name} exited {rc}: {err[-2000:]}"
         assert "Traceback" not in err, f"{name}: {err[-2000:]}"
 
@@ -266,3 +268,74 @@ def test_launch_file_names_real_executables_and_parameters():
     from hazard_sim.nodes.station import StationNode as S  # noqa: F401
     assert set(ns["STATION_ARGS"]) == {"regions", "forecast"}
     assert set(ns["AGENT_ARGS"]) == {"qtable", "boarding_ticks"}
+
+
+def test_realtime_world_ticks_on_its_own_and_validates_runtime_changes(ctx):
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from hazard_msgs.msg import FloodState
+
+    ex = SingleThreadedExecutor(context=ctx)
+    world = WorldNode(context=ctx, parameter_overrides=params({**WORLD, "lockstep": False,
+                                                               "tick_rate": 40.0, "publish_clock": True}))
+    probe = Node("rt_probe", context=ctx)
+    ticks, clocks = [], []
+    probe.create_subscription(FloodState, "flood_state", lambda m: ticks.append(m.tick), STREAM)
+    probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec + m.clock.nanosec * 1e-9), STREAM)
+    for n in (world, probe):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: len(ticks) >= 8, timeout=20)  # no agent: the flood still advances
+        assert ticks == sorted(ticks) and ticks[-1] >= 7
+        assert clocks and clocks[-1] == pytest.approx(ticks[-1] / 40.0, abs=1 / 40.0 + 1e-9)
+        bad = world.set_parameters([Parameter("flood_type", value="Z")])[0]
+        assert not bad.successful and "flood_type must be one of" in bad.reason
+        ok = world.set_parameters([Parameter("tick_rate", value=80.0)])[0]
+        assert ok.successful and world.timer.timer_period_ns == int(1e9 / 80.0)
+    finally:
+        for n in (world, probe):
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+
+
+def start_ns(ns, pkg, name, *kv):
+    args = [exe(pkg, name), "--ros-args", "-r", f"__ns:=/{ns}"]
+    for a in kv:
+        args += ["-p", a]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def test_two_graphs_side_by_side_under_namespaces(ctx):
+    """Real time at 5 ticks/s, so the episode outlasts start-up and the failure lands mid-way."""
+    ex = SingleThreadedExecutor(context=ctx)
+    probe = Node("ns_probe", context=ctx)
+    phases = {"robot1": [], "robot2": []}
+    for ns in phases:
+        probe.create_subscription(AgentPhase, f"/{ns}/phase", lambda m, ns=ns: phases[ns].append(m.phase), LATCHED)
+    fail = probe.create_publisher(SensorFailure, "/robot1/sensor_failure", STREAM)
+    ex.add_node(probe)
+    procs = []
+    for ns in phases:
+        procs += [start_ns(ns, "hazard_sim", "station"), start_ns(ns, "segway_agent", "agent")]
+    spin_until(ex, lambda: False, timeout=1.0)
+    for ns in phases:
+        procs.append(start_ns(ns, "hazard_sim", "world", "tick_rate:=5.0", "seed:=1", "pair_index:=0"))
+    try:
+        assert spin_until(ex, lambda: all(AgentPhase.ACTION in p for p in phases.values()), timeout=30), phases
+        fail.publish(SensorFailure(failed=True, reason="only robot1"))
+        terminal = (AgentPhase.SUCCEEDED, AgentPhase.FAILED)
+        assert spin_until(ex, lambda: all(p and p[-1] in terminal for p in phases.values()), timeout=60)
+        assert AgentPhase.INSURANCE in phases["robot1"]
+        assert AgentPhase.INSURANCE not in phases["robot2"]  # its own graph, untouched
+        assert phases["robot2"][-1] == AgentPhase.SUCCEEDED  # A* all the way
+    finally:
+        ex.remove_node(probe)
+        probe.destroy_node()
+        ex.shutdown()
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        for p in procs:
+            p.communicate(timeout=15)
+    assert all(p.returncode == 0 for p in procs), [p.stderr for p in procs]

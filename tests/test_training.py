@@ -83,3 +83,20 @@ def test_train_cli(tmp_path, capsys):
     assert "already holds a run" in capsys.readouterr().err
     assert train_main(["--size", "16", "--out", str(tmp_path / "x"), "--alpha", "3", "--quiet"]) == 2
     assert "alpha must be in" in capsys.readouterr().err
+
+
+def test_benchmark_resumes_only_matching_tasks(tmp_path, capsys):
+    from segway_agent.benchmark import main as bench
+    argv = ["--sizes", "16", "--densities", "sparse", "--floods", "B", "--methods", "double-q", "random",
+            "--iterations", "10", "--pairs", "3", "--workers", "1", "--out", str(tmp_path), "--quiet"]
+    assert bench(argv) == 0
+    assert "2 tasks (0 already done)" in capsys.readouterr().out
+    assert bench(argv) == 0
+    assert "2 tasks (2 already done)" in capsys.readouterr().out
+    changed = [a if a != "10" else "12" for a in argv]  # other iterations: the learner reruns
+    assert bench(changed) == 0
+    out = capsys.readouterr().out
+    assert "2 tasks (1 already done)" in out
+    rows = (tmp_path / "results.csv").read_text().splitlines()
+    assert rows[0].startswith("size,density,flood,method,success_rate") and len(rows) == 3
+    assert (tmp_path / "results.md").read_text().count("| 16 | sparse | B |") == 1

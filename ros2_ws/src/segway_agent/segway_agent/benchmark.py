@@ -13,7 +13,9 @@ Profiles: ``quick`` (200 iterations, 20 pairs per map: minutes on 2 cores) and `
 report's 1000 iterations, all 100 pairs per map). ``--iterations`` / ``--pairs`` override.
 
 Each task (one method on one cell) writes ``cells/<task>.json`` when done and training runs
-checkpoint under ``runs/``, so an interrupted benchmark resumes where it stopped. Outputs:
+checkpoint under ``runs/<task>-<signature>/``, so an interrupted benchmark resumes where it
+stopped; a finished task is reused only if everything that determines it (sizes, pairs,
+iterations, seed, hyperparameters) is the same. Outputs:
 ``results.csv`` / ``results.json`` (success rate, Wilson 95 % interval, per method and cell),
 ``curves.csv`` (historic success per epoch), ``results.md`` (the table next to the report's
 numbers), ``convergence_<size>.png`` (the report's figures: sparse and dense side by side, one
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import io
 import json
 import math
@@ -56,6 +59,15 @@ def task_id(size: int, density: str, flood: str, method: str) -> str:
     return f"{size}-{density}-{flood}-{method.replace('*', 'star')}"
 
 
+def task_signature(task: dict) -> str:
+    """What determines a task's result; a finished task is reused only if it matches."""
+    keep = {k: task[k] for k in ("size", "density", "flood", "method", "pairs", "train")}
+    if task["method"] not in LEARNED:  # baselines do not depend on how learners train
+        keep["train"] = {k: v for k, v in task["train"].items()
+                         if k not in ("iterations", "epoch", "learner", "learner_config")}
+    return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def run_task(task: dict) -> dict:
     """One method on one cell (runs in a worker process)."""
     t0 = time.perf_counter()
@@ -66,7 +78,8 @@ def run_task(task: dict) -> dict:
     curve = []
     if method in LEARNED:
         cfg = replace(cfg, learner=LEARNED[method])
-        res = train(cfg, Path(task["runs"]) / task_id(size, density, flood, method),
+        run_dir = Path(task["runs"]) / f"{task_id(size, density, flood, method)}-{task_signature(task)[:8]}"
+        res = train(cfg, run_dir,
                     checkpoint_every=max(1, cfg.iterations // 10), progress=False)
         curve = res.curve
         ev = evaluate(lambda: LearnedPolicy(res.learner), size, density, flood,
@@ -80,7 +93,7 @@ def run_task(task: dict) -> dict:
                       pairs=task["pairs"], seed=cfg.seed, max_steps=cfg.max_steps)
     row.update(ev.to_dict())
     row["seconds"] = time.perf_counter() - t0
-    out = {"row": row, "curve": curve}
+    out = {"row": row, "curve": curve, "signature": task_signature(task)}
     atomic_write_text(Path(task["cells"]) / f"{task_id(size, density, flood, method)}.json",
                       json.dumps(out, indent=1) + "\n")
     return out
@@ -197,7 +210,13 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
         axes[0].set_ylabel("historic success rate")
-        axes[1].legend(loc="lower right", fontsize=8)
+        from matplotlib.ticker import MaxNLocator
+        for ax in axes:
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        for ax in axes[::-1]:
+            if ax.get_lines():
+                ax.legend(loc="lower right", fontsize=8)
+                break
         fig.suptitle(f"Double Q-learning convergence, {size}x{size} maps")
         fig.tight_layout()
         buf = io.BytesIO()
@@ -251,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         if f.exists():
             try:
                 prev = json.loads(f.read_text())
-                if prev["row"]["episodes"] == 10 * min(args.pairs, 100):
+                if prev.get("signature") == task_signature(t):
                     done.append(prev)
                     continue
             except (ValueError, KeyError):

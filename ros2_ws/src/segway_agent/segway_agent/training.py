@@ -151,6 +151,8 @@ def plot_curve(rows: list[dict], path: Path, title: str) -> Path:
     ax.set_xlabel("epoch (50 iterations over all maps)")
     ax.set_ylabel("historic success rate")
     ax.set_ylim(-0.02, 1.02)
+    from matplotlib.ticker import MaxNLocator
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(alpha=0.3)
     ax.set_title(title)
     fig.tight_layout()
