@@ -163,6 +163,11 @@ def test_topics_carry_correctly_sized_data(ctx):
         assert res.success and res.episode == 2, res.message
         assert (res.start_x, res.start_y) == tuple(int(v) for v in benchmark_map(64, "sparse", 0).pairs[3][:2])
         assert spin_until(ex, lambda: any(o.episode == 2 for o in g["outcome"]))
+        keep = cli.call_async(ResetEpisode.Request(seed=9))  # defaults keep pair 3, flood E
+        assert spin_until(ex, keep.done)
+        k = keep.result()
+        assert k.success and k.episode == 3 and (k.start_x, k.start_y) == (res.start_x, res.start_y)
+        assert world.p("flood_type") == "E" and world.p("seed") == 9
         bad = cli.call_async(ResetEpisode.Request(seed=-1, map_index=-1, pair_index=-1, flood_type="Q"))
         assert spin_until(ex, bad.done)
         assert not bad.result().success and "flood_type must be one of" in bad.result().message

@@ -100,3 +100,23 @@ def test_benchmark_resumes_only_matching_tasks(tmp_path, capsys):
     rows = (tmp_path / "results.csv").read_text().splitlines()
     assert rows[0].startswith("size,density,flood,method,success_rate") and len(rows) == 3
     assert (tmp_path / "results.md").read_text().count("| 16 | sparse | B |") == 1
+
+
+def test_evaluate_cli(tmp_path, capsys):
+    from pathlib import Path
+
+    import segway_agent
+    from segway_agent.evaluate import main as evaluate_main
+    table = Path(segway_agent.__file__).parent / "data" / "default_qtable.npz"
+    out = tmp_path / "ev.json"
+    assert evaluate_main(["--qtable", str(table), "--maps", "0", "--pairs", "5", "--json", str(out),
+                          "--gif", str(tmp_path / "ep.gif")]) == 0
+    text = capsys.readouterr().out
+    assert "double_q from" in text and "over 5 episodes" in text and (tmp_path / "ep.gif").exists()
+    assert json.loads(out.read_text())["episodes"] == 5
+    assert evaluate_main(["--policy", "astar", "--maps", "0", "--pairs", "3", "--flood", "D"]) == 0
+    assert "success 100.0%" in capsys.readouterr().out
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"nope")
+    assert evaluate_main(["--qtable", str(bad)]) == 2
+    assert "not a Q-table file" in capsys.readouterr().err

@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             "agent = segway_agent.nodes.agent:main",
             "demo = segway_agent.demo:main",
+            "evaluate = segway_agent.evaluate:main",
             "train = segway_agent.train:main",
             "benchmark = segway_agent.benchmark:main",
         ],

@@ -44,7 +44,7 @@ from hazard_sim.grid import atomic_write_bytes, atomic_write_text
 from hazard_sim.world import Rewards
 
 from .evaluation import evaluate
-from .policies import LearnedPolicy, make_policy
+from .policies import ALIASES, LearnedPolicy, make_policy
 from .train import add_learning_args, learner_config, sensors_of
 from .training import TrainConfig, train
 
@@ -233,7 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sizes", type=int, nargs="+", default=list(BENCHMARK_SIZES))
     ap.add_argument("--densities", nargs="+", choices=DENSITY_ORDER, default=list(DENSITY_ORDER))
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=list(FLOOD_TYPES))
-    ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    ap.add_argument("--methods", nargs="+", choices=METHODS + tuple(ALIASES), default=list(METHODS),
+                    help="methods to run (astar / astar-now are shell-safe names for a* / a*-now)")
     ap.add_argument("--iterations", type=int, help="training iterations (default: the profile's)")
     ap.add_argument("--pairs", type=int, help="standard pairs per map to evaluate (default: the profile's)")
     ap.add_argument("--seed", type=int, default=0)
@@ -248,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.methods = list(dict.fromkeys(ALIASES.get(m, m) for m in args.methods))
     prof = PROFILES[args.profile]
     args.iterations = args.iterations or prof["iterations"]
     args.pairs = args.pairs or prof["pairs"]

@@ -132,8 +132,13 @@ class AStarPolicy(Policy):
         return action_towards(agent, nxt)
 
 
+ALIASES = {"astar": "a*", "astar-now": "a*-now"}  # shell-safe spellings
+
+
 def make_policy(name: str, learner: TabularLearner | None = None, seed: int = 0) -> Policy:
-    """``double-q`` / ``q-learning`` (need ``learner``), ``a*``, ``a*-now``, ``random``."""
+    """``double-q`` / ``q-learning`` (need ``learner``), ``a*`` (or ``astar``), ``a*-now``
+    (``astar-now``), ``random``."""
+    name = ALIASES.get(name, name)
     if name in ("double-q", "q-learning"):
         if learner is None:
             raise ValueError(f"policy {name!r} needs a trained learner")
@@ -144,4 +149,5 @@ def make_policy(name: str, learner: TabularLearner | None = None, seed: int = 0)
         return AStarPolicy(forecast=False, seed=seed)
     if name == "random":
         return RandomPolicy(seed)
-    raise ValueError(f"unknown policy {name!r}; known: double-q, q-learning, a*, a*-now, random")
+    raise ValueError(f"unknown policy {name!r}; known: double-q, q-learning, astar (a*), "
+                     f"astar-now (a*-now), random")

@@ -32,8 +32,7 @@ def occupancy(mask_or_values: np.ndarray, header, resolution: float, value_true:
 
 def grid_array(msg: OccupancyGrid) -> np.ndarray:
     """Back to engine orientation: ``int8 (height, width)``, row 0 north."""
-    a = np.frombuffer(bytes(msg.data), np.int8) if not isinstance(msg.data, np.ndarray) else msg.data
-    return np.asarray(a, np.int8).reshape(msg.info.height, msg.info.width)[::-1]
+    return np.frombuffer(msg.data, np.int8).reshape(msg.info.height, msg.info.width)[::-1]
 
 
 def cell_pose(cell: tuple[int, int], height: int, header, resolution: float) -> PoseStamped:

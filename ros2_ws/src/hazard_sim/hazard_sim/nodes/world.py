@@ -317,7 +317,7 @@ class WorldNode(Node):
                 overrides.append(rclpy.parameter.Parameter("seed", value=int(request.seed)))
             if request.map_index >= 0:
                 overrides.append(rclpy.parameter.Parameter("map_index", value=int(request.map_index)))
-            if request.pair_index >= -1 and request.pair_index != self.p("pair_index"):
+            if request.pair_index != ResetEpisode.Request.KEEP:
                 overrides.append(rclpy.parameter.Parameter("pair_index", value=int(request.pair_index)))
             if request.flood_type:
                 overrides.append(rclpy.parameter.Parameter("flood_type", value=request.flood_type.upper()))

@@ -1,0 +1,95 @@
+"""``evaluate``: success rate of a policy on a benchmark cell's standard pairs.
+
+    ros2 run segway_agent evaluate --qtable runs/32-sparse-A/qtable.npz --flood B
+    python -m segway_agent.evaluate --policy astar --size 64 --density dense --flood E
+    python -m segway_agent.evaluate --qtable q.npz --size 32 --flood A --gif out/ep.gif
+
+A Q-table is checked against the world's observation configuration before it runs. Every
+method faces the same episodes (see :mod:`segway_agent.evaluation`), so numbers from here,
+``train`` and ``benchmark`` compare directly. ``--gif`` also records the first episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from hazard_sim.floods import FLOOD_TYPES, FloodConfig
+from hazard_sim.generator import DENSITIES, benchmark_map
+from hazard_sim.grid import atomic_write_text
+from hazard_sim.replay import run_episode, save_episode
+from hazard_sim.sensors import SensorConfig
+from hazard_sim.world import HazardWorld, Rewards
+
+from .evaluation import episode_rng, evaluate
+from .policies import LearnedPolicy, make_policy
+from .qtable import QTableError, check_observation, load_learner
+from .training import observation_meta
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="evaluate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    who = ap.add_mutually_exclusive_group(required=True)
+    who.add_argument("--qtable", type=Path, help="a Q-table file (greedy policy)")
+    who.add_argument("--policy", choices=("astar", "astar-now", "random", "a*", "a*-now"),
+                     help="a baseline instead: astar (with the forecast), astar-now, random")
+    ap.add_argument("--size", type=int, default=32)
+    ap.add_argument("--density", choices=sorted(DENSITIES), default="sparse")
+    ap.add_argument("--flood", choices=list(FLOOD_TYPES), default="A")
+    ap.add_argument("--maps", type=int, nargs="+", default=list(range(10)))
+    ap.add_argument("--pairs", type=int, default=100, help="standard pairs per map (default 100)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the episodes' flood draws")
+    ap.add_argument("--gif", type=Path, help="record the first episode as a GIF")
+    ap.add_argument("--json", type=Path, help="write the result as JSON")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.qtable is not None:
+            learner, meta = load_learner(args.qtable)
+            obs = meta["observation"]
+            sensors = SensorConfig.from_dict({k: obs[k] for k in ("window", "sonar_range", "regions",
+                                                                  "forecast") if k in obs})
+            check_observation(meta, observation_meta(sensors), args.qtable)  # encoding, n_actions
+            rewards = Rewards.from_dict(meta["training"].get("config", {}).get("rewards", {}))
+
+            def make():
+                return LearnedPolicy(learner)
+            name = f"{meta['learner']} from {args.qtable}"
+        else:
+            sensors, rewards = SensorConfig(), Rewards()
+
+            def make():
+                return make_policy(args.policy, seed=args.seed)
+            name = {"astar": "a*", "astar-now": "a*-now"}.get(args.policy, args.policy)
+        ev = evaluate(make, args.size, args.density, args.flood, sensors=sensors, rewards=rewards,
+                      maps=args.maps, pairs=args.pairs, seed=args.seed)
+    except (QTableError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    lo, hi = ev.ci95
+    print(f"{name} on {args.size}x{args.size} {args.density}, flood {args.flood}: success "
+          f"{ev.rate:.1%} (95% CI {lo:.1%}-{hi:.1%}) over {ev.episodes} episodes; {ev.outcomes}")
+    if args.json:
+        atomic_write_text(args.json, json.dumps({"policy": name, **ev.to_dict()}, indent=2) + "\n")
+    if args.gif:
+        bm = benchmark_map(args.size, args.density, args.maps[0])
+        world = HazardWorld(bm.map, FloodConfig(args.flood), sensors, rewards)
+        sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
+        world.reset(episode_rng(args.seed, args.size, args.density, args.flood, args.maps[0], 0),
+                    start=(sx, sy), goal=(gx, gy))
+        policy = make()
+        policy.reset(world)
+        ep = run_episode(world, policy.act, record=True)
+        save_episode(ep, gif=args.gif)
+        print(f"wrote {args.gif} (map {args.maps[0]}, pair 0: {ep.status.name} after {ep.ticks} ticks)")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
