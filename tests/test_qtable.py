@@ -5,7 +5,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from segway_agent.learners import DoubleQLearner, EpsilonSchedule, LearnerConfig, QLearner
+from segway_agent.learners import DoubleQLearner, LearnerConfig, QLearner
 from segway_agent.qtable import QTableError, load_learner, read_meta, save_learner
 
 OBS = {"encoding": "hazard_sim.key/v1", "window": 8, "regions": 2}

@@ -40,6 +40,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from .config import check_known
 from .grid import GridMap
 
 NEVER = np.iinfo(np.int32).max
@@ -94,10 +95,7 @@ class FloodConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "FloodConfig":
         """Build from a plain dict (a config file); unknown keys are an error naming them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown flood parameter(s) {unknown}; known: {sorted(known)}")
+        check_known(cls, data, "flood parameter")
         return cls(**data)
 
     def to_dict(self) -> dict:

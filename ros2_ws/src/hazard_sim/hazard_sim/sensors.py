@@ -29,6 +29,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .config import check_known
 from .floods import NEVER
 
 SONAR_DIRECTIONS = ("north", "east", "south", "west")
@@ -62,10 +63,7 @@ class SensorConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "SensorConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown sensor parameter(s) {unknown}; known: {sorted(known)}")
+        check_known(cls, data, "sensor parameter")
         return cls(**data)
 
 

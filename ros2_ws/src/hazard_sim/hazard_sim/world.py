@@ -38,6 +38,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from .config import check_known
 from .floods import NEVER, FloodConfig
 from .generator import default_edge
 from .grid import FREE, HAZARD, OBSTACLE, GridMap
@@ -85,10 +86,7 @@ class Rewards:
 
     @classmethod
     def from_dict(cls, data: dict) -> "Rewards":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown reward name(s) {unknown}; known: {sorted(known)}")
+        check_known(cls, data, "reward name")
         return cls(**data)
 
 

@@ -52,8 +52,10 @@ from __future__ import annotations
 import math
 import random
 from operator import add
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Hashable
+
+from hazard_sim.config import check_known
 
 State = Hashable
 UPDATE_RULES = ("random", "alternate")
@@ -119,10 +121,7 @@ class LearnerConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "LearnerConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown learner parameter(s) {unknown}; known: {sorted(known)}")
+        check_known(cls, data, "learner parameter")
         return cls(**data)
 
 

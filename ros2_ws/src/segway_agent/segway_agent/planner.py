@@ -64,24 +64,29 @@ def action_towards(cell: tuple[int, int], nxt: tuple[int, int]) -> int:
     return _ACTION_OF[d]
 
 
+def _grow(mask: np.ndarray) -> np.ndarray:
+    """``mask`` grown by one cell in every direction (3 x 3 dilation)."""
+    rows = mask.copy()
+    rows[1:, :] |= mask[:-1, :]
+    rows[:-1, :] |= mask[1:, :]
+    out = rows.copy()
+    out[:, 1:] |= rows[:, :-1]
+    out[:, :-1] |= rows[:, 1:]
+    return out
+
+
 def chebyshev_distance_to(mask: np.ndarray) -> np.ndarray:
     """Exact Chebyshev distance [cells] from every cell to the nearest True cell of ``mask``
     (ignoring obstacles), by repeated 3 x 3 dilation. ``inf`` if ``mask`` is empty."""
-    h, w = mask.shape
-    dist = np.full((h, w), np.inf)
-    cur = mask.astype(bool).copy()
+    dist = np.full(mask.shape, np.inf)
+    cur = mask.astype(bool)
     if not cur.any():
         return dist
     dist[cur] = 0
     d = 0
-    while not np.isfinite(dist).all():
+    while not cur.all():
         d += 1
-        nxt = cur.copy()
-        nxt[1:, :] |= cur[:-1, :]
-        nxt[:-1, :] |= cur[1:, :]
-        grown = nxt.copy()
-        grown[:, 1:] |= nxt[:, :-1]
-        grown[:, :-1] |= nxt[:, 1:]
+        grown = _grow(cur)
         dist[grown & ~cur] = d
         cur = grown
     return dist
@@ -89,14 +94,9 @@ def chebyshev_distance_to(mask: np.ndarray) -> np.ndarray:
 
 def dilate(mask: np.ndarray, r: int) -> np.ndarray:
     """``mask`` grown by ``r`` cells in Chebyshev distance."""
-    out = mask.astype(bool).copy()
+    out = mask.astype(bool)
     for _ in range(max(0, int(r))):
-        nxt = out.copy()
-        nxt[1:, :] |= out[:-1, :]
-        nxt[:-1, :] |= out[1:, :]
-        out = nxt.copy()
-        out[:, 1:] |= nxt[:, :-1]
-        out[:, :-1] |= nxt[:, 1:]
+        out = _grow(out)
     return out
 
 

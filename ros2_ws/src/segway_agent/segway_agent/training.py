@@ -19,11 +19,12 @@ import csv
 import io
 import json
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
+from hazard_sim.config import check_known
 from hazard_sim.floods import FloodConfig
 from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, DENSITIES, benchmark_map
 from hazard_sim.grid import atomic_write_text
@@ -98,10 +99,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "TrainConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown training parameter(s) {unknown}; known: {sorted(known)}")
+        check_known(cls, data, "training parameter")
         return cls(**data)
 
 

@@ -10,11 +10,7 @@ Hz, its own rate. This is the only global information the robot keeps when its s
 from __future__ import annotations
 
 import sys
-
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from hazard_msgs.msg import FloodForecast, FloodState, HazardRegions
@@ -22,6 +18,7 @@ from hazard_msgs.msg import FloodForecast, FloodState, HazardRegions
 from ..sensors import ObservationStation
 from . import convert
 from .qos import LATCHED, STREAM
+from .runner import spin_node
 
 
 class StationNode(Node):
@@ -72,21 +69,7 @@ class StationNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = StationNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterException, ValueError) as exc:
-        print(f"station: bad parameter: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(StationNode, "station: bad parameter", args)
 
 
 if __name__ == "__main__":  # pragma: no cover

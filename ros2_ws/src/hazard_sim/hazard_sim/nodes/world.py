@@ -28,7 +28,6 @@ advances ``tick_rate`` ticks per second and applies the latest command.
 from __future__ import annotations
 
 import sys
-
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
@@ -37,7 +36,6 @@ from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Header
 
@@ -52,6 +50,7 @@ from ..sensors import SensorConfig
 from ..world import HazardWorld, Status
 from . import convert
 from .qos import LATCHED, STREAM
+from .runner import spin_node
 
 STAY = MoveCommand.STAY
 HEARTBEAT = 0.25  # [s] lockstep: re-send the current tick after this long without a command
@@ -340,21 +339,7 @@ class WorldNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = WorldNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterException, ValueError) as exc:
-        print(f"world: bad parameter: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(WorldNode, "world: bad parameter", args)
 
 
 if __name__ == "__main__":  # pragma: no cover

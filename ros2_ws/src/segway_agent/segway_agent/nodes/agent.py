@@ -17,12 +17,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from hazard_msgs.msg import (AgentPhase, EpisodeOutcome, FloodState, HazardRegions, MoveCommand,
@@ -30,13 +28,13 @@ from hazard_msgs.msg import (AgentPhase, EpisodeOutcome, FloodState, HazardRegio
 from hazard_sim.grid import HAZARD, OBSTACLE
 from hazard_sim.nodes import convert
 from hazard_sim.nodes.qos import LATCHED, STREAM
-from hazard_sim.sensors import observation_key
+from hazard_sim.nodes.runner import spin_node
+from hazard_sim.sensors import SensorConfig, observation_key
 
 from ..phases import Phase, PhaseMachine, Transition
 from ..policies import AStarPolicy, LearnedPolicy
 from ..qtable import QTableError, load_learner
 from ..training import observation_meta
-from hazard_sim.sensors import SensorConfig
 
 DEFAULT_QTABLE = Path(__file__).resolve().parent.parent / "data" / "default_qtable.npz"
 
@@ -227,21 +225,8 @@ class AgentNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AgentNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterException, ValueError, QTableError) as exc:
-        print(f"agent: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(AgentNode, "agent", args,
+                     errors=(ParameterException, ValueError, QTableError))
 
 
 if __name__ == "__main__":  # pragma: no cover
