@@ -41,7 +41,7 @@ import numpy as np
 from .config import check_known
 from .floods import NEVER, FloodConfig
 from .generator import default_edge
-from .grid import FREE, HAZARD, OBSTACLE, GridMap
+from .grid import HAZARD, OBSTACLE, GridMap
 from .sensors import ObservationStation, SensorConfig, sonar_table
 
 ACTIONS = ((0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1))
@@ -366,7 +366,3 @@ class HazardWorld:
         return FullObservation(codes=self._interior.copy(),
                                arrival=self.arrival.copy() if forecast else None,
                                safe=self.map.safe, agent=self.agent, goal=self.goal, tick=self.tick)
-
-    def is_free(self, cell: tuple[int, int]) -> bool:
-        x, y = cell
-        return self.map.in_bounds(cell) and self._interior[y, x] == FREE

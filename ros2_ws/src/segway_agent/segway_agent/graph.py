@@ -45,12 +45,6 @@ class GraphRecord:
     tick_times: list[float] = field(default_factory=list)  # perf_counter at each complete tick
 
     @property
-    def ticks_per_second(self) -> float:
-        """Steady-state rate: ticks between the first and last complete tick over that time."""
-        t = self.tick_times
-        return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else float("nan")
-
-    @property
     def phase_sequence(self) -> list[str]:
         seq = []
         for _, _, to, _ in self.phases:
