@@ -120,3 +120,28 @@ def test_evaluate_cli(tmp_path, capsys):
     bad.write_bytes(b"nope")
     assert evaluate_main(["--qtable", str(bad)]) == 2
     assert "not a Q-table file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("learner, rule, bounded", [("double_q", "random", False),
+                                                     ("double_q", "alternate", True), ("q", "random", False)])
+def test_fused_training_loop_equals_the_generic_one(learner, rule, bounded):
+    """The fast path inlines act/update: same tables, same successes, same RNG state."""
+    import numpy as np
+
+    from hazard_sim import FloodConfig, HazardWorld, benchmark_map
+    from segway_agent.learners import LearnerConfig, make_learner
+    from segway_agent.training import run_training_episode
+
+    results = []
+    for fast in (True, False):
+        bm = benchmark_map(16, "sparse", 0)
+        w = HazardWorld(bm.map, FloodConfig("E", ping_rate=0.05), rewards=TrainConfig().rewards)
+        lr = make_learner(learner, 8, LearnerConfig(alpha=0.4, update_rule=rule, bounded=bounded), seed=3)
+        rng = np.random.default_rng(5)
+        wins = []
+        for _ in range(300):
+            w.reset(rng)
+            wins.append(run_training_episode(w, lr, fast=fast))
+        results.append((lr.tables, wins, lr.updates, lr.epsilon, lr.rng.getstate()))
+    assert results[0] == results[1]
+    assert sum(results[0][1]) > 0  # some episodes succeeded: the comparison covers both outcomes

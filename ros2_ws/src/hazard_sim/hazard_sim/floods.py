@@ -111,11 +111,15 @@ class FloodConfig:
 
     # --- the field -------------------------------------------------------------------------------
     def arrival(self, gmap: GridMap, rng: np.random.Generator | None = None,
-                horizon: int = 1000) -> np.ndarray:
+                horizon: int = 1000, cache: dict | None = None) -> np.ndarray:
         """The arrival-time field, ``int32 (h, w)``. ``rng`` draws E's pings for ticks
-        ``1 .. horizon``; A-D use no randomness."""
+        ``1 .. horizon``; A-D use no randomness. ``cache``: a dict kept by the caller for this
+        map and flood (what does not change between episodes is computed once)."""
         h, w = gmap.shape
-        open_ = ~(gmap.obstacles | gmap.safe)
+        cache = {} if cache is None else cache
+        open_ = cache.get("open")
+        if open_ is None:
+            open_ = cache["open"] = ~(gmap.obstacles | gmap.safe)
         if self.kind == "D":
             dist = _edge_distance(self.edge, h, w)
             if self.spread == "geodesic":
@@ -123,10 +127,10 @@ class FloodConfig:
                 dist = _geodesic(open_, [(int(x), int(y), 0.0) for y, x in np.argwhere(src & open_)])
             t = self.onset + np.floor(dist / self.speed + _EPS) + 1
         else:
-            pings = self.pings(gmap, rng, horizon)
+            pings = self.pings(gmap, rng, horizon, cache)
             cap = self.radius_cap(gmap)
             if self.spread == "euclidean" and math.isfinite(cap):
-                return self._stencil_field(gmap, pings, cap, open_)
+                return self._stencil_field(gmap, pings, cap, open_, cache)
             t = np.full((h, w), np.inf)
             if self.spread == "geodesic" and math.isinf(cap) and len(pings) > 1:
                 # unbounded pings of one speed: one multi-source Dijkstra on birth * speed + d
@@ -151,25 +155,32 @@ class FloodConfig:
         out[gmap.hazard] = 0
         return out
 
-    def _stencil_field(self, gmap: GridMap, pings, cap: float, open_: np.ndarray) -> np.ndarray:
+    def _stencil_field(self, gmap: GridMap, pings, cap: float, open_: np.ndarray,
+                       cache: dict) -> np.ndarray:
         """Bounded Euclidean pings (E's default): stamp one precomputed integer disc per ping,
         so an episode's field costs O(pings * disc) plus two passes over the map."""
         h, w = gmap.shape
         r = int(math.floor(cap + _EPS))
-        yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-        d = np.hypot(xx, yy)
         big = np.int32(2**30)
-        stencil = np.where(d <= cap + _EPS, np.ceil(d / self.speed - _EPS), big).astype(np.int32)
+        stencil = cache.get("stencil")
+        if stencil is None:
+            yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+            d = np.hypot(xx, yy)
+            stencil = cache["stencil"] = np.where(d <= cap + _EPS, np.ceil(d / self.speed - _EPS),
+                                                  big).astype(np.int32)
+            cache["closed"] = ~open_
         t = np.full((h, w), big, np.int32)
         for cx, cy, born in pings:
             y0, y1, x0, x1 = max(0, cy - r), min(h, cy + r + 1), max(0, cx - r), min(w, cx + r + 1)
             box = t[y0:y1, x0:x1]
             np.minimum(box, stencil[y0 - cy + r:y1 - cy + r, x0 - cx + r:x1 - cx + r] + born, out=box)
-        t[(t >= big) | ~open_] = NEVER
+        t[t >= big] = NEVER
+        t[cache["closed"]] = NEVER
         t[gmap.hazard] = 0
         return t
 
-    def pings(self, gmap: GridMap, rng: np.random.Generator | None, horizon: int):
+    def pings(self, gmap: GridMap, rng: np.random.Generator | None, horizon: int,
+              cache: dict | None = None):
         """The ping centres ``(x, y, birth tick)``: one for A-C, Poisson-many for E."""
         h, w = gmap.shape
         if self.kind == "A":
@@ -180,7 +191,10 @@ class FloodConfig:
             return [(w - 1, h - 1, self.onset + 1)]
         if rng is None:
             raise ValueError("flood type E needs a random generator (rng) for its pings")
-        cand = np.flatnonzero(~(gmap.obstacles | gmap.safe).ravel())
+        cache = {} if cache is None else cache
+        cand = cache.get("candidates")
+        if cand is None:
+            cand = cache["candidates"] = np.flatnonzero(~(gmap.obstacles | gmap.safe).ravel())
         counts = rng.poisson(self.ping_rate, size=max(0, horizon - self.onset))
         births = np.repeat(np.arange(self.onset + 1, self.onset + 1 + len(counts)), counts)
         cells = cand[rng.integers(0, len(cand), size=len(births))]

@@ -196,6 +196,7 @@ class HazardWorld:
         self._ends: list[int] = []
         self._order_pad = np.empty(0, np.int64)
         self._field_cached = False
+        self._flood_cache: dict = {}  # per map and flood: what episodes share (see FloodConfig.arrival)
 
     # --- episode -----------------------------------------------------------------------------
     def _default_start_cells(self) -> np.ndarray:
@@ -237,7 +238,8 @@ class HazardWorld:
             self._prepare_field(np.asarray(arrival, np.int32))
         elif self.flood.kind == "E" or self._field_cached is not True:
             # A-D depend on nothing random: compute once per world, reuse every episode
-            self._prepare_field(self.flood.arrival(gm, rng, horizon=self.max_steps))
+            self._prepare_field(self.flood.arrival(gm, rng, horizon=self.max_steps,
+                                                   cache=self._flood_cache))
             self._field_cached = self.flood.kind != "E"
         np.copyto(self._code, self._static_code)
         self._code_flat[self._order_pad[: self._ends[0]]] = HAZARD

@@ -19,6 +19,7 @@ import csv
 import io
 import json
 import os
+from operator import add
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -31,7 +32,8 @@ from hazard_sim.grid import atomic_write_text
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
-from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
+from .learners import (LEARNERS, DoubleQLearner, EpsilonSchedule, LearnerConfig, QLearner,
+                       TabularLearner, make_learner)
 from .qtable import QTableError, load_learner, save_learner
 
 OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, see HazardWorld.key
@@ -170,20 +172,95 @@ def make_worlds(cfg: TrainConfig) -> list[tuple[object, HazardWorld]]:
     return out
 
 
-def run_training_episode(world: HazardWorld, learner: TabularLearner) -> bool:
-    """One epsilon-greedy episode with learning on an already reset world; True on success."""
-    act, update, step, key = learner.act, learner.update, world.step, world.key
+def run_training_episode(world: HazardWorld, learner: TabularLearner, fast: bool = True) -> bool:
+    """One epsilon-greedy episode with learning on an already reset world; True on success.
+
+    With ``fast`` (and a constant learning rate, epsilon decayed per episode) it runs
+    :func:`_fused_episode`, the same arithmetic and the same random draws in the same order as
+    ``learner.act`` / ``learner.update`` with the method calls inlined; a test checks that both
+    paths give identical tables."""
+    if fast and learner._alpha_const is not None and learner.config.epsilon.decay_every == "episode" \
+            and isinstance(learner, (DoubleQLearner, QLearner)):
+        _fused_episode(world, learner)
+    else:
+        act, update, step, key = learner.act, learner.update, world.step, world.key
+        s = key()
+        while True:
+            a = act(s)
+            r, term, trunc = step(a)
+            s2 = key()
+            update(s, a, r, s2, term)
+            if term or trunc:
+                break
+            s = s2
+    learner.end_episode()
+    return world.status == Status.SUCCEEDED
+
+
+def _fused_episode(world: HazardWorld, L: TabularLearner) -> None:
+    double = isinstance(L, DoubleQLearner)
+    tabs = L.tables
+    rnd = L.rng.random
+    zero = L._zero
+    n = L.n_actions
+    eps = L.epsilon
+    alpha = L._alpha_const
+    gamma = L.config.gamma
+    bounded = L._bounded
+    coin = double and L._coin
+    step, key = world.step, world.key
+    updates = 0
     s = key()
     while True:
-        a = act(s)
+        # act: epsilon-greedy on QA + QB (Double-Q) or Q, ties at random
+        if rnd() < eps:
+            a = int(rnd() * n)
+        else:
+            q = list(map(add, tabs[0].get(s, zero), tabs[1].get(s, zero))) if double \
+                else tabs[0].get(s, zero)
+            m = max(q)
+            if q.count(m) == 1:
+                a = q.index(m)
+            else:
+                best = [i for i, v in enumerate(q) if v == m]
+                a = best[int(rnd() * len(best))]
         r, term, trunc = step(a)
         s2 = key()
-        update(s, a, r, s2, term)
+        # update
+        if double:
+            if coin:
+                t = 0 if rnd() < 0.5 else 1
+            else:
+                t = L._next_table
+                L._next_table = 1 - t
+            tab = tabs[t]
+            if term:
+                target = r
+            else:
+                upd = tab.get(s2, zero)
+                m = max(upd)
+                if upd.count(m) == 1:
+                    b = upd.index(m)
+                else:
+                    best = [i for i, v in enumerate(upd) if v == m]
+                    b = best[int(rnd() * len(best))]
+                target = r + gamma * tabs[1 - t].get(s2, zero)[b]
+        else:
+            tab = tabs[0]
+            target = r if term else r + gamma * max(tab.get(s2, zero))
+        row = tab.get(s)
+        if row is None:
+            row = tab[s] = list(zero)
+        qsa = row[a]
+        d = alpha * (target - qsa)
+        if bounded:
+            d *= 1.0 - qsa
+        row[a] = qsa + d
+        updates += 1
         if term or trunc:
             break
         s = s2
-    learner.end_episode()
-    return world.status == Status.SUCCEEDED
+    L.updates += updates
 
 
 def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint_every: int = 50,
