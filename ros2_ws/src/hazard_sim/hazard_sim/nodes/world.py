@@ -108,6 +108,7 @@ class WorldNode(Node):
         self.world: HazardWorld | None = None
         self.episode = 0
         self._advanced = False
+        self._resetting = False  # inside the reset service, which applies the change at once
         self._pending: int | None = None
 
         self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
@@ -158,7 +159,7 @@ class WorldNode(Node):
         if names & {"tick_rate", "lockstep"}:
             self._make_timer()
         later = sorted(names & RESET_ON_CHANGE)
-        if later:
+        if later and not self._resetting:
             self.get_logger().info(f"parameters {later} take effect on the next reset")
 
     def _make_timer(self) -> None:
@@ -320,7 +321,11 @@ class WorldNode(Node):
                 overrides.append(rclpy.parameter.Parameter("pair_index", value=int(request.pair_index)))
             if request.flood_type:
                 overrides.append(rclpy.parameter.Parameter("flood_type", value=request.flood_type.upper()))
-            results = self.set_parameters(overrides) if overrides else []
+            self._resetting = True
+            try:
+                results = self.set_parameters(overrides) if overrides else []
+            finally:
+                self._resetting = False
             bad = [r.reason for r in results if not r.successful]
             if bad:
                 response.success, response.message = False, "; ".join(bad)
