@@ -343,3 +343,17 @@ def test_two_graphs_side_by_side_under_namespaces(ctx):
         for p in procs:
             p.communicate(timeout=15)
     assert all(p.returncode == 0 for p in procs), [p.stderr for p in procs]
+
+
+def test_main_job_runs_as_installed(tmp_path):
+    """`ros2 run segway_agent demo` (the README's main job) from the installed executable."""
+    gif = tmp_path / "demo.gif"
+    res = subprocess.run([exe("segway_agent", "demo"), "--gif", str(gif), "--show-every", "10"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = res.stdout
+    assert "phase timeline:" in out and "ACTION -> INSURANCE" in out
+    assert "outcome: SUCCEEDED" in out and f"wrote {gif}" in out
+    assert out.count("tick ") >= 4 and "R" in out  # the ASCII view was shown as it ran
+    from PIL import Image
+    assert Image.open(gif).n_frames > 10
