@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 from hazard_sim import render
@@ -40,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--tick-rate", type=float, default=10.0, help="real-time ticks per second")
     ap.add_argument("--show-every", type=int, default=0,
                     help="print the view every N ticks (default: every tick on a terminal, else 6)")
+    ap.add_argument("--fps", type=float, default=8.0,
+                    help="on a terminal, views per second to pace the run at (0 = as fast as it "
+                         "runs; output to a pipe or file is never paced)")
     ap.add_argument("--gif", type=Path, default=Path("out/demo.gif"))
     ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit [s]")
     return ap
@@ -74,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
             head += "  (sensors failed: Double-Q on proximity, sonar, station)"
         sys.stdout.write((CLEAR if tty else "\n") + head + "\n" + view)
         sys.stdout.flush()
+        if tty and args.fps > 0 and not final:
+            time.sleep(1.0 / args.fps)  # the operator's pause: a lockstep graph simply waits
 
     rclpy.init()
     try:
