@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from . import render
-from .grid import FREE
+from .grid import FREE, HAZARD
 from .world import ACTIONS, N_ACTIONS, HazardWorld, Status
 
 Policy = Callable[[HazardWorld], int]
@@ -38,7 +38,7 @@ def flee_west(rng: np.random.Generator) -> Policy:
             nx, ny = x + dx, y + dy
             if not (0 <= nx < w and 0 <= ny < h) or codes[ny, nx] != FREE:
                 continue
-            wet = int((codes[max(0, ny - 1):ny + 2, max(0, nx - 1):nx + 2] == 2).sum())
+            wet = int((codes[max(0, ny - 1):ny + 2, max(0, nx - 1):nx + 2] == HAZARD).sum())
             score = (nx, wet)
             if best is None or score < best:
                 best, cands = score, [a]

@@ -177,7 +177,8 @@ class HazardWorld:
         self._pad_index = ((yy + p) * self._W + (xx + p)).ravel()
         self._sonar = sonar_table(gmap.obstacles, self.sensors.sonar_range)
         self._sonar_bytes = [row.tobytes() for row in self._sonar.reshape(-1, 4)]
-        self._moves = tuple((dx, dy, dy * self._W + dx, dx, dy * self._W) for dx, dy in ACTIONS)
+        # per action: dx, dy, padded-index step, padded-index step of dy alone
+        self._moves = tuple((dx, dy, dy * self._W + dx, dy * self._W) for dx, dy in ACTIONS)
         self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
         self._start_cells = self._default_start_cells()
         self._zone_dist: list[float] | None = None
@@ -281,10 +282,10 @@ class HazardWorld:
         """Move the agent (no tick) and update ``status``. Returns whether the agent moved."""
         if self.status != Status.RUNNING:
             raise RuntimeError(f"the episode is over ({self.status.name}); call reset()")
-        dx, dy, d, dxi, dyi = self._moves[action]
+        dx, dy, d, dyi = self._moves[action]
         i = self._i
         bl = self._blocked
-        if bl[i + d] or (dx and dy and bl[i + dxi] and bl[i + dyi]):
+        if bl[i + d] or (dx and dy and bl[i + dx] and bl[i + dyi]):
             self.blocked_last = True
         else:
             self.blocked_last = False
@@ -364,7 +365,8 @@ class HazardWorld:
         return self._interior
 
     def full_observation(self, forecast: bool = True) -> FullObservation:
-        """The full observation (copies), with the arrival field when ``forecast``."""
+        """The full observation, with the arrival field when ``forecast``. ``codes`` and
+        ``arrival`` are copies; ``safe`` is the map's own mask (static: do not modify it)."""
         return FullObservation(codes=self._interior.copy(),
                                arrival=self.arrival.copy() if forecast else None,
                                safe=self.map.safe, agent=self.agent, goal=self.goal, tick=self.tick)

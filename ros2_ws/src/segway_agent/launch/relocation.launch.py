@@ -19,7 +19,8 @@ from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-# argument: (default, type, description); each becomes the parameter of the same name
+# argument: (default, type, description); each becomes the parameter of the same name. The
+# agent gets the station's arguments too: its Q-tables must match the station vector.
 WORLD_ARGS = {
     "size": ("32", int, "benchmark map side [cells]"),
     "density": ("sparse", str, "sparse or dense"),
@@ -40,13 +41,9 @@ AGENT_ARGS = {"qtable": ("", str, "Q-table file for the Insurance phase ('' = th
               "boarding_ticks": ("0", int, "ticks to take the passenger aboard")}
 
 
-def _params(spec, extra=()):
-    out = {name: ParameterValue(LaunchConfiguration(name), value_type=typ)
-           for name, (_, typ, _) in spec.items()}
-    for name in extra:
-        default, typ, _ = {**WORLD_ARGS, **STATION_ARGS, **AGENT_ARGS}[name]
-        out[name] = ParameterValue(LaunchConfiguration(name), value_type=typ)
-    return out
+def _params(spec):
+    return {name: ParameterValue(LaunchConfiguration(name), value_type=typ)
+            for name, (_, typ, _) in spec.items()}
 
 
 def generate_launch_description():
@@ -67,5 +64,5 @@ def generate_launch_description():
         Node(package="hazard_sim", executable="station", name="station", namespace=ns,
              output="screen", parameters=[_params(STATION_ARGS)]),
         Node(package="segway_agent", executable="agent", name="agent", namespace=ns,
-             output="screen", parameters=[_params(AGENT_ARGS, extra=("regions", "forecast"))]),
+             output="screen", parameters=[_params({**AGENT_ARGS, **STATION_ARGS})]),
     ])

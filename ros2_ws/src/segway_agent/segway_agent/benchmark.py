@@ -286,25 +286,22 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quiet:
         from tqdm import tqdm
         bar = tqdm(total=len(tasks), initial=len(done), unit="task", dynamic_ncols=True)
+    def finished(res: dict) -> None:
+        results.append(res)
+        if bar is not None:
+            r = res["row"]
+            bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'])} "
+                                f"{r['success_rate']:.0%}")
+            bar.update(1)
+
     try:
         if args.workers == 1:
             for t in todo:
-                results.append(run_task(t))
-                if bar is not None:
-                    r = results[-1]["row"]
-                    bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'])} "
-                                        f"{r['success_rate']:.0%}")
-                    bar.update(1)
+                finished(run_task(t))
         else:
             with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-                futs = [pool.submit(run_task, t) for t in todo]
-                for f in as_completed(futs):
-                    results.append(f.result())
-                    if bar is not None:
-                        r = results[-1]["row"]
-                        bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'])} "
-                                            f"{r['success_rate']:.0%}")
-                        bar.update(1)
+                for f in as_completed([pool.submit(run_task, t) for t in todo]):
+                    finished(f.result())
     except KeyboardInterrupt:
         print(f"\ninterrupted: re-run the same command to resume ({len(results)} tasks kept in "
               f"{out / 'cells'})", file=sys.stderr)

@@ -21,9 +21,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hazard_msgs.msg import AgentPhase, EpisodeOutcome, FloodState, SensorFailure
+from hazard_sim import render
 from hazard_sim.grid import HAZARD, OBSTACLE
 from hazard_sim.nodes import convert
 from hazard_sim.nodes.qos import LATCHED, STREAM
+from hazard_sim.nodes.station import StationNode
+from hazard_sim.nodes.world import WorldNode
+
+from .nodes.agent import AgentNode
 
 PHASE_NAMES = {AgentPhase.PERCEPTION: "PERCEPTION", AgentPhase.ACTION: "ACTION",
                AgentPhase.INSURANCE: "INSURANCE", AgentPhase.SUCCEEDED: "SUCCEEDED",
@@ -142,7 +147,6 @@ class Driver(Node):
         self.agent_cell = convert.pose_cell(d["pose"], self.map.shape[0], self.resolution)
         self.record.path.append(self.agent_cell)
         if self.record_frames and self.safe is not None:
-            from hazard_sim import render
             codes = self.codes()
             cell = render.default_cell(codes.shape[1], codes.shape[0])
             self.record.frames.append(render.rgb(codes, self.safe, self.agent_cell, None, cell,
@@ -176,11 +180,6 @@ def run_graph(world: dict | None = None, agent: dict | None = None, station: dic
     """Start the three nodes and a driver in this process, spin until the episode ends and the
     agent reports a terminal phase (or ``timeout`` seconds), and return the record. Needs
     ``rclpy.init()`` to have been called (on ``context``)."""
-    from hazard_sim.nodes.station import StationNode
-    from hazard_sim.nodes.world import WorldNode
-
-    from .nodes.agent import AgentNode
-
     world = {"lockstep": True, **(world or {})}
     kw = {"context": context} if context is not None else {}
     nodes = []

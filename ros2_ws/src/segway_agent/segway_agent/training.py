@@ -28,7 +28,7 @@ import numpy as np
 from hazard_sim.config import check_known
 from hazard_sim.floods import FloodConfig
 from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, DENSITIES, benchmark_map
-from hazard_sim.grid import atomic_write_text
+from hazard_sim.grid import atomic_write_bytes, atomic_write_text
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
@@ -159,7 +159,6 @@ def plot_curve(rows: list[dict], path: Path, title: str) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     plt.close(fig)
-    from hazard_sim.grid import atomic_write_bytes
     return atomic_write_bytes(path, buf.getvalue())
 
 

@@ -37,6 +37,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 from hazard_msgs.msg import (EpisodeOutcome, FloodForecast, FloodState, MoveCommand,
@@ -123,7 +124,6 @@ class WorldNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, "pose", STREAM)
         self.pub_clock = None
         if self.p("publish_clock"):
-            from rosgraph_msgs.msg import Clock
             self.pub_clock = self.create_publisher(Clock, "/clock", STREAM)
         self.create_subscription(MoveCommand, "cmd_move", self._on_move, STREAM)
         self.create_service(ResetEpisode, "reset", self._on_reset)
@@ -259,7 +259,6 @@ class WorldNode(Node):
                                            west=int(s[3]), max_range=w.sensors.sonar_range))
         self.pub_pose.publish(convert.cell_pose(w.agent, w.map.height, header, self.p("resolution")))
         if self.pub_clock is not None:
-            from rosgraph_msgs.msg import Clock
             self.pub_clock.publish(Clock(clock=header.stamp))
         if w.tick == 0 or w.done:
             self.publish_outcome(header)
