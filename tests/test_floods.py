@@ -131,9 +131,9 @@ def test_geodesic_unbounded_multi_source_matches_min_of_single_sources():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(kind="F"), "flood type must be one of A, B, C, D, E"),
-    (dict(kind="A", speed=0), "speed must be a finite number > 0"),
+    (dict(kind="A", speed=0), "flood speed must be > 0"),
     (dict(kind="A", speed=float("nan")), "speed"),
-    (dict(kind="A", onset=-1), "onset must be an int >= 0"),
+    (dict(kind="A", onset=-1), r"flood onset must be in \[0, 10000000\] \[ticks\]"),
     (dict(kind="D", edge="up"), "edge must be one of"),
     (dict(kind="E", ping_rate=-0.1), "ping_rate"),
     (dict(kind="E", max_radius=-1), "max_radius"),

@@ -85,7 +85,7 @@ def test_region_bounds_cover_the_side():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(window=0), "window must be an int in"), (dict(sonar_range=0), "sonar_range"),
+    (dict(window=0), r"sensor window must be in \[1, 64\]"), (dict(sonar_range=0), "sonar_range"),
     (dict(regions=0), "regions"), (dict(forecast=-1), "forecast"), (dict(window=2.5), "window"),
 ])
 def test_bad_sensor_config(kwargs, match):

@@ -127,9 +127,9 @@ def test_bad_reset_arguments(kw, match):
 
 
 def test_bad_world_arguments():
-    with pytest.raises(ValueError, match="max_steps must be an int"):
+    with pytest.raises(ValueError, match="max_steps must be"):
         HazardWorld(ROOM, max_steps=0)
-    with pytest.raises(ValueError, match="reward step must be a finite number"):
+    with pytest.raises(ValueError, match=r"reward step must be in \[-1000000, 1000000\]"):
         Rewards(step=float("inf"))
     with pytest.raises(ValueError, match=r"unknown reward name\(s\) \['succes'\]"):
         Rewards.from_dict({"succes": 1})

@@ -42,13 +42,9 @@ import numpy as np
 
 from .config import check_known
 from .grid import GridMap
+from .scenario import DEFAULT_SPEED, EDGES, FLOOD_TYPES, SETTINGS, SPREADS, check  # noqa: F401
 
 NEVER = np.iinfo(np.int32).max
-FLOOD_TYPES = {"A": "central ping", "B": "top-right ping", "C": "bottom-right ping",
-               "D": "linear front", "E": "random pings"}
-DEFAULT_SPEED = {"A": 0.25, "B": 0.5, "C": 0.5, "D": 0.5, "E": 0.25}
-EDGES = ("right", "left", "top", "bottom")
-SPREADS = ("euclidean", "geodesic")
 _EPS = 1e-9
 
 
@@ -64,33 +60,30 @@ class FloodConfig:
     spread: ``euclidean`` or ``geodesic`` (water goes around obstacles).
     """
 
-    kind: str = "A"
+    kind: str = SETTINGS["flood_type"].default
     speed: float | None = None
-    onset: int = 0
-    edge: str = "right"
-    ping_rate: float = 0.05
+    onset: int = SETTINGS["flood_onset"].default
+    edge: str = SETTINGS["flood_edge"].default
+    ping_rate: float = SETTINGS["ping_rate"].default
     max_radius: float | None = None
-    spread: str = "euclidean"
+    spread: str = SETTINGS["spread"].default
 
     def __post_init__(self) -> None:
-        kind = str(self.kind).upper()
-        if kind not in FLOOD_TYPES:
-            raise ValueError(f"flood type must be one of {', '.join(FLOOD_TYPES)}, got {self.kind!r}")
+        # ranges, units and choices: hazard_sim.scenario (one declaration per setting)
+        kind = check("flood_type", str(self.kind).upper() if isinstance(self.kind, str) else self.kind,
+                     "flood type")
         object.__setattr__(self, "kind", kind)
         speed = DEFAULT_SPEED[kind] if self.speed is None else self.speed
-        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
-            raise ValueError(f"flood speed must be a finite number > 0 [cells/tick], got {speed!r}")
-        object.__setattr__(self, "speed", float(speed))
-        if not isinstance(self.onset, (int, np.integer)) or self.onset < 0:
-            raise ValueError(f"flood onset must be an int >= 0 [ticks], got {self.onset!r}")
-        if self.edge not in EDGES:
-            raise ValueError(f"flood edge must be one of {', '.join(EDGES)}, got {self.edge!r}")
-        if not (math.isfinite(self.ping_rate) and self.ping_rate >= 0):
-            raise ValueError(f"ping_rate must be >= 0 [pings/tick], got {self.ping_rate!r}")
-        if self.max_radius is not None and not (self.max_radius >= 0):
-            raise ValueError(f"max_radius must be >= 0 [cells] or None, got {self.max_radius!r}")
-        if self.spread not in SPREADS:
-            raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {self.spread!r}")
+        speed = check("flood_speed", speed, "flood speed")
+        if speed <= 0:
+            raise ValueError(f"flood speed must be > 0 [cells/tick], got {speed!r}")
+        object.__setattr__(self, "speed", speed)
+        object.__setattr__(self, "onset", check("flood_onset", self.onset, "flood onset"))
+        check("flood_edge", self.edge, "flood edge")
+        object.__setattr__(self, "ping_rate", check("ping_rate", self.ping_rate))
+        if self.max_radius is not None and self.max_radius != math.inf:  # inf: unbounded
+            object.__setattr__(self, "max_radius", check("max_radius", self.max_radius))
+        check("spread", self.spread)
 
     @classmethod
     def from_dict(cls, data: dict) -> "FloodConfig":

@@ -17,7 +17,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .grid import HAZARD, OBSTACLE, atomic_write_bytes
+from .fileio import atomic_write_bytes
+from .grid import HAZARD, OBSTACLE
 
 PALETTE = np.array([
     [236, 236, 236],  # 0 free

@@ -31,27 +31,25 @@ import numpy as np
 
 from .config import check_known
 from .floods import NEVER
+from .scenario import SETTINGS, check
 
 SONAR_DIRECTIONS = ("north", "east", "south", "west")
 
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """window: proximity window side [cells] (>= 1). sonar_range: sonar cap [cells] (1-255).
-    regions: station partition k (k x k regions, >= 1). forecast: station horizon [ticks] (>= 0).
-    """
+    """window: proximity window side [cells]. sonar_range: sonar cap [cells]. regions: station
+    partition k (k x k regions). forecast: station horizon [ticks]. Defaults and ranges are the
+    declarations in :mod:`hazard_sim.scenario`."""
 
-    window: int = 8
-    sonar_range: int = 8
-    regions: int = 2
-    forecast: int = 8
+    window: int = SETTINGS["window"].default
+    sonar_range: int = SETTINGS["sonar_range"].default
+    regions: int = SETTINGS["regions"].default
+    forecast: int = SETTINGS["forecast"].default
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (("window", 1, 64), ("sonar_range", 1, 255),
-                             ("regions", 1, 64), ("forecast", 0, 10**6)):
-            v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or not lo <= v <= hi:
-                raise ValueError(f"sensor {name} must be an int in [{lo}, {hi}], got {v!r}")
+        for f in fields(self):  # ranges: hazard_sim.scenario
+            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name), f"sensor {f.name}"))
 
     @property
     def key_size(self) -> int:

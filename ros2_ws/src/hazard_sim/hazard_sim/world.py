@@ -42,6 +42,7 @@ from .config import check_known
 from .floods import NEVER, FloodConfig
 from .generator import default_edge
 from .grid import HAZARD, OBSTACLE, GridMap
+from .scenario import check
 from .sensors import ObservationStation, SensorConfig, sonar_table
 
 ACTIONS = ((0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1))
@@ -71,10 +72,9 @@ class Rewards:
     progress: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"reward {f.name} must be a finite number, got {v!r}")
+        for f in fields(self):  # ranges: hazard_sim.scenario (reward_<name>)
+            object.__setattr__(self, f.name, check("reward_" + f.name, getattr(self, f.name),
+                                                   f"reward {f.name}"))
 
     @property
     def bounded(self) -> bool:
@@ -151,10 +151,9 @@ class HazardWorld:
         h, w = gmap.shape
         if max_steps is None:
             max_steps = 2 * (w + h)
-        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) \
-                or not 1 <= max_steps <= 10**7:
-            raise ValueError(f"max_steps must be an int in [1, 10000000], got {max_steps!r}")
-        self.max_steps = int(max_steps)
+        self.max_steps = check("max_steps", max_steps)
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1 [ticks], got {max_steps!r}")
 
         n = self.sensors.window
         self._n = n

@@ -40,7 +40,7 @@ from pathlib import Path
 
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import BENCHMARK_SIZES
-from hazard_sim.grid import atomic_write_bytes, atomic_write_text
+from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.world import Rewards
 
 from .evaluation import evaluate

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from hazard_sim.floods import FLOOD_TYPES, FloodConfig
 from hazard_sim.generator import DENSITIES, benchmark_map
-from hazard_sim.grid import atomic_write_text
+from hazard_sim.fileio import atomic_write_text
 from hazard_sim.replay import run_episode, save_episode
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import HazardWorld, Rewards

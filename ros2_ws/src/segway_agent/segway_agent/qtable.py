@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_sim.grid import atomic_write_bytes
+from hazard_sim.fileio import atomic_write_bytes
 
 from .learners import LEARNERS, LearnerConfig, TabularLearner
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import DENSITIES
-from hazard_sim.grid import atomic_write_text
+from hazard_sim.fileio import atomic_write_text
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import Rewards
 

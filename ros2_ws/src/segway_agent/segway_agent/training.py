@@ -28,7 +28,7 @@ import numpy as np
 from hazard_sim.config import check_known
 from hazard_sim.floods import FloodConfig
 from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, DENSITIES, benchmark_map
-from hazard_sim.grid import atomic_write_bytes, atomic_write_text
+from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 

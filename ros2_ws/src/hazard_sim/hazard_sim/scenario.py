@@ -1,0 +1,283 @@
+"""Every scenario setting, declared once: name, default, unit, range and help.
+
+A *scenario* is what an episode is played on: the map (a benchmark map or a file), the flood,
+the sensors, the episode limit and the rewards. :class:`Scenario` is one frozen dataclass whose
+fields carry their declaration (:class:`Setting`, in the field's metadata). Everything else is
+derived from it, so a new field appears everywhere at once:
+
+* the engine's own configs validate against it (:func:`check`): ``FloodConfig``,
+  ``SensorConfig``, ``Rewards`` and ``HazardWorld``'s ``max_steps``;
+* command-line options of ``train`` / ``evaluate`` / ``benchmark`` / ``demo`` and the engine CLI
+  (:func:`add_arguments`, :func:`from_args`): ``--flood-speed`` is the field ``flood_speed``;
+* ROS 2 parameters of the nodes (:func:`ros_parameters`: name, default, description, range),
+  the launch file's arguments and the installed params YAML (:func:`params_yaml`).
+
+Numbers that mean "the default" are ``0`` (``flood_speed``, ``max_radius``, ``max_steps``),
+because a ROS parameter has no ``None``: one convention for every entry point. This module
+imports nothing from the engine at load time, so every engine module may import it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import numbers
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
+from typing import Any, Iterable, Mapping
+
+# Names the rest of the engine shares (one declaration each).
+FLOOD_TYPES = {"A": "central ping", "B": "top-right ping", "C": "bottom-right ping",
+               "D": "linear front", "E": "random pings"}
+DEFAULT_SPEED = {"A": 0.25, "B": 0.5, "C": 0.5, "D": 0.5, "E": 0.25}  # [cells/tick]
+EDGES = ("right", "left", "top", "bottom")
+SPREADS = ("euclidean", "geodesic")
+DENSITY_NAMES = ("sparse", "dense")
+GROUPS = ("map", "flood", "sensors", "episode", "rewards")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """The declaration of one setting.
+
+    kind: ``int``, ``float``, ``str`` or ``bool``. low/high: inclusive range (numbers).
+    choices: allowed strings. zero: what ``0`` stands for (a "use the default" sentinel).
+    group: where it belongs (:data:`GROUPS`); help text and unit are shown by every front end.
+    """
+
+    name: str
+    kind: type
+    default: Any
+    help: str
+    group: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+    zero: str = ""
+
+    @property
+    def flag(self) -> str:
+        """The command-line option: ``flood_speed`` -> ``--flood-speed``."""
+        return "--" + self.name.replace("_", "-")
+
+    def describe(self) -> str:
+        """One line for ``--help``, ``ros2 param describe`` and the launch file."""
+        text = self.help + (f" [{self.unit}]" if self.unit else "")
+        if self.choices:
+            text += f"; one of {', '.join(self.choices)}"
+        elif self.low is not None:
+            text += f"; {_fmt(self.low)}-{_fmt(self.high)}"
+        if self.zero:
+            text += f"; 0 = {self.zero}"
+        return text
+
+    def check(self, value: Any, where: str = "") -> Any:
+        """``value`` converted to the setting's type, or ``ValueError`` naming the setting, the
+        value, the unit and the range."""
+        label = where or self.name
+        unit = f" [{self.unit}]" if self.unit else ""
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ValueError(f"{label} must be true or false, got {value!r}")
+            return value
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise ValueError(f"{label} must be a string, got {value!r}")
+            if self.choices is not None and value not in self.choices:
+                raise ValueError(f"{label} must be one of {', '.join(self.choices)}, got {value!r}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
+                (self.kind is int and not float(value).is_integer()):
+            want = "an integer" if self.kind is int else "a number"
+            raise ValueError(f"{label} must be {want}{unit}, got {value!r}")
+        if not math.isfinite(value) or (self.low is not None and not self.low <= value <= self.high):
+            raise ValueError(f"{label} must be in [{_fmt(self.low)}, {_fmt(self.high)}]{unit}, "
+                             f"got {value!r}")
+        return int(value) if self.kind is int else float(value)
+
+
+def _fmt(v: float | None) -> str:
+    return "" if v is None else (f"{int(v)}" if float(v).is_integer() else f"{v:g}")
+
+
+def _s(default, help: str, group: str, unit: str = "", low=None, high=None, choices=None,
+       zero: str = ""):
+    """A dataclass field carrying its :class:`Setting` (the name is filled in below)."""
+    meta = {"setting": dict(kind=type(default), default=default, help=help, group=group,
+                            unit=unit, low=low, high=high,
+                            choices=tuple(choices) if choices is not None else None, zero=zero)}
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What an episode is played on. Every field is a :class:`Setting`; see ``SETTINGS``."""
+
+    # map
+    size: int = _s(32, "benchmark map side", "map", "cells", 8, 1024)
+    density: str = _s("sparse", "benchmark map density", "map", choices=DENSITY_NAMES)
+    map_index: int = _s(0, "benchmark map index", "map", low=0, high=9)
+    map_file: str = _s("", "a .map file to play instead of a benchmark map ('' = benchmark)", "map")
+    # flood
+    flood_type: str = _s("A", "flood type: A central, B top-right, C bottom-right ping, "
+                         "D linear front, E random pings", "flood", choices=tuple(FLOOD_TYPES))
+    flood_speed: float = _s(0.0, "flood speed: ping radius growth dr or front speed dd", "flood",
+                            "cells/tick", 0.0, 100.0,
+                            zero="the type's default (A 0.25, B 0.5, C 0.5, D 0.5, E 0.25)")
+    flood_onset: int = _s(0, "calm ticks after reset before the water starts", "flood", "ticks",
+                          0, 10_000_000)
+    flood_edge: str = _s("right", "edge the D front enters from", "flood", choices=EDGES)
+    ping_rate: float = _s(0.05, "E: mean new pings per tick (Poisson)", "flood", "pings/tick",
+                          0.0, 100.0)
+    max_radius: float = _s(0.0, "largest ping radius", "flood", "cells", 0.0, 10_000.0,
+                           zero="unbounded for A-C, n/8 for E")
+    spread: str = _s("euclidean", "how water spreads: euclidean (under obstacles, the report's) "
+                     "or geodesic (around them)", "flood", choices=SPREADS)
+    # sensors
+    window: int = _s(8, "proximity window side", "sensors", "cells", 1, 64)
+    sonar_range: int = _s(8, "sonar range cap", "sensors", "cells", 1, 255)
+    regions: int = _s(2, "observation station regions per side (k x k)", "sensors", low=1, high=64)
+    forecast: int = _s(8, "observation station forecast horizon", "sensors", "ticks", 0, 10_000_000)
+    # episode
+    max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
+                        zero="2 * (width + height)")
+    # rewards (the training defaults; see Rewards for what each one is)
+    reward_success: float = _s(1.0, "reward for reaching the safe zone", "rewards", low=-1e6, high=1e6)
+    reward_failure: float = _s(0.0, "reward when the citizen is lost", "rewards", low=-1e6, high=1e6)
+    reward_step: float = _s(0.0, "reward on every other step", "rewards", low=-1e6, high=1e6)
+    reward_blocked: float = _s(0.0, "extra reward when a move is blocked", "rewards", low=-1e6,
+                               high=1e6)
+    reward_timeout: float = _s(0.0, "reward when the step limit is reached", "rewards", low=-1e6,
+                               high=1e6)
+    reward_progress: float = _s(0.02, "progress reward per move closer to the safe zone "
+                                "(uses the free-path distance the robot does not observe; 0 = the "
+                                "report's sparse reward)", "rewards", "1/cell", -1e6, 1e6)
+
+    def __post_init__(self) -> None:
+        for s in SETTINGS.values():
+            object.__setattr__(self, s.name, s.check(getattr(self, s.name)))
+
+    # --- the engine's configs ------------------------------------------------------------------
+    def flood_config(self):
+        from .floods import FloodConfig
+        return FloodConfig(kind=self.flood_type, speed=self.flood_speed or None,
+                           onset=self.flood_onset, edge=self.flood_edge, ping_rate=self.ping_rate,
+                           max_radius=self.max_radius or None, spread=self.spread)
+
+    def sensor_config(self):
+        from .sensors import SensorConfig
+        return SensorConfig(window=self.window, sonar_range=self.sonar_range,
+                            regions=self.regions, forecast=self.forecast)
+
+    def reward_config(self):
+        from .world import Rewards
+        return Rewards(**{n[len("reward_"):]: getattr(self, n) for n in names("rewards")})
+
+    @property
+    def steps_limit(self) -> int | None:
+        """``max_steps`` for :class:`HazardWorld` (``None`` = its default)."""
+        return self.max_steps or None
+
+    def load_map(self):
+        """The :class:`GridMap` (``map_file``) or the :class:`BenchmarkMap` of the scenario."""
+        from .generator import benchmark_map
+        from .grid import GridMap
+        if self.map_file:
+            return GridMap.load(self.map_file)
+        return benchmark_map(self.size, self.density, self.map_index)
+
+    # --- plain data ----------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "Scenario":
+        unknown = sorted(set(data) - set(SETTINGS))
+        if unknown:
+            raise ValueError(f"unknown scenario setting(s) {unknown}; known: {sorted(SETTINGS)}")
+        return cls(**data)
+
+    def with_(self, **changes) -> "Scenario":
+        return replace(self, **changes)
+
+
+SETTINGS: dict[str, Setting] = {
+    f.name: Setting(name=f.name, **f.metadata["setting"]) for f in fields(Scenario)}
+assert all(f.default is not MISSING for f in fields(Scenario))
+
+
+def names(group: str) -> list[str]:
+    """The settings of one group, in declaration order."""
+    if group not in GROUPS:
+        raise ValueError(f"group must be one of {GROUPS}, got {group!r}")
+    return [n for n, s in SETTINGS.items() if s.group == group]
+
+
+def check(name: str, value: Any, where: str = "") -> Any:
+    """Validate ``value`` against setting ``name`` (see :meth:`Setting.check`)."""
+    return SETTINGS[name].check(value, where)
+
+
+# --- command line --------------------------------------------------------------------------------
+def _bool(text: str) -> bool:
+    t = text.strip().lower()
+    if t in ("1", "true", "yes", "on"):
+        return True
+    if t in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def add_arguments(parser: argparse.ArgumentParser, groups: Iterable[str] = GROUPS,
+                  skip: Iterable[str] = (), defaults: Mapping[str, Any] | None = None) -> None:
+    """Add one ``--option`` per setting of ``groups`` (less ``skip``), in argument groups.
+    ``defaults`` overrides a default for this tool (shown in ``--help``)."""
+    skip, defaults = set(skip), dict(defaults or {})
+    for group in groups:
+        g = parser.add_argument_group(f"scenario: {group}")
+        for name in names(group):
+            if name in skip:
+                continue
+            s = SETTINGS[name]
+            default = defaults.get(name, s.default)
+            kw: dict[str, Any] = {"dest": name, "default": default,
+                                  "help": s.describe() + f" (default {default!r})".replace("'", "")}
+            if s.kind is bool:
+                kw.update(type=_bool, metavar="BOOL")
+            elif s.choices:
+                kw.update(choices=s.choices)
+            else:
+                kw.update(type=s.kind, metavar=s.kind.__name__.upper())
+            g.add_argument(s.flag, **kw)
+
+
+def from_args(args: argparse.Namespace, base: Scenario | None = None) -> Scenario:
+    """The scenario the parsed options describe (settings not on the command line from
+    ``base``)."""
+    base = base if base is not None else Scenario()
+    given = {n: getattr(args, n) for n in SETTINGS if hasattr(args, n)}
+    return replace(base, **given)
+
+
+# --- ROS 2 ----------------------------------------------------------------------------------------
+def ros_parameters(groups: Iterable[str] = GROUPS, skip: Iterable[str] = ()) -> list[Setting]:
+    """The settings a node declares as parameters (same name, default, range, description).
+    The node turns each into an ``rcl_interfaces`` descriptor; this module imports no ROS."""
+    skip = set(skip)
+    return [SETTINGS[n] for g in groups for n in names(g) if n not in skip]
+
+
+def params_yaml(nodes: Mapping[str, Iterable[tuple[str, Any, str]]]) -> str:
+    """A ROS 2 params file: ``{node: [(name, default, description), ...]}`` under
+    ``/**`` wildcards, with each description as a comment above the value."""
+    import json
+    lines = ["# Parameters of the hazard-relocation graph, generated from hazard_sim.scenario",
+             "# and the nodes' own declarations. Pass it as: params_file:=<this file> (launch)",
+             "# or --ros-args --params-file <this file> (ros2 run).", ""]
+    for node, params in nodes.items():
+        lines += [f"/**/{node}:", "  ros__parameters:"]
+        for name, default, desc in params:
+            lines.append(f"    # {desc}")
+            lines.append(f"    {name}: {json.dumps(default)}")
+        lines.append("")
+    return "\n".join(lines)
