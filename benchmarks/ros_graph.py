@@ -19,7 +19,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 
 import rclpy  # noqa: E402
 
-from segway_agent.graph import run_graph  # noqa: E402
+from segway_agent.nodes.graph import run_graph  # noqa: E402
 
 
 def main() -> int:

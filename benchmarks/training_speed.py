@@ -43,7 +43,7 @@ def training_rate(size: int, kind: str, flood: str, episodes: int) -> tuple[floa
 
 
 def benchmark_wall(workers: int, out: str) -> float:
-    from segway_agent.benchmark import main as bench
+    from segway_agent.cli.benchmark import main as bench
 
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):

@@ -8,4 +8,4 @@ source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 "$PROJECT_ROOT/scripts/setup.sh"
 hazard_overlay
 cd "$PROJECT_ROOT"
-exec "$VENV/bin/python" -m segway_agent.demo --gif out/demo.gif "$@"
+exec "$VENV/bin/python" -m segway_agent.cli.demo --gif out/demo.gif "$@"

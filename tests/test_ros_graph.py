@@ -35,7 +35,7 @@ from hazard_sim.nodes import convert
 from hazard_sim.nodes.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import PARAMETERS, WorldNode
-from segway_agent.graph import params, run_graph
+from segway_agent.nodes.graph import params, run_graph
 from segway_agent.nodes.agent import DEFAULT_QTABLE
 from segway_agent.policies import AStarPolicy, LearnedPolicy
 from segway_agent.qtable import load_learner

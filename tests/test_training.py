@@ -5,7 +5,7 @@ import pytest
 from segway_agent.evaluation import evaluate, wilson
 from segway_agent.policies import LearnedPolicy, make_policy
 from segway_agent.qtable import load_learner
-from segway_agent.train import main as train_main
+from segway_agent.cli.train import main as train_main
 from segway_agent.training import TrainConfig, observation_meta, train
 
 SMALL = dict(size=16, flood="A", maps=(0, 1), iterations=30, epoch=10)
@@ -86,7 +86,7 @@ def test_train_cli(tmp_path, capsys):
 
 
 def test_benchmark_resumes_only_matching_tasks(tmp_path, capsys):
-    from segway_agent.benchmark import main as bench
+    from segway_agent.cli.benchmark import main as bench
     argv = ["--sizes", "16", "--densities", "sparse", "--floods", "B", "--methods", "double-q", "random",
             "--iterations", "10", "--pairs", "3", "--workers", "1", "--out", str(tmp_path), "--quiet"]
     assert bench(argv) == 0
@@ -106,7 +106,7 @@ def test_evaluate_cli(tmp_path, capsys):
     from pathlib import Path
 
     import segway_agent
-    from segway_agent.evaluate import main as evaluate_main
+    from segway_agent.cli.evaluate import main as evaluate_main
     table = Path(segway_agent.__file__).parent / "data" / "default_qtable.npz"
     out = tmp_path / "ev.json"
     assert evaluate_main(["--qtable", str(table), "--maps", "0", "--pairs", "5", "--json", str(out),

@@ -23,10 +23,10 @@ setup(
     entry_points={
         "console_scripts": [
             "agent = segway_agent.nodes.agent:main",
-            "demo = segway_agent.demo:main",
-            "evaluate = segway_agent.evaluate:main",
-            "train = segway_agent.train:main",
-            "benchmark = segway_agent.benchmark:main",
+            "demo = segway_agent.cli.demo:main",
+            "evaluate = segway_agent.cli.evaluate:main",
+            "train = segway_agent.cli.train:main",
+            "benchmark = segway_agent.cli.benchmark:main",
         ],
     },
 )

@@ -1,8 +1,8 @@
 """``evaluate``: success rate of a policy on a benchmark cell's standard pairs.
 
     ros2 run segway_agent evaluate --qtable runs/32-sparse-A/qtable.npz --flood B
-    python -m segway_agent.evaluate --policy astar --size 64 --density dense --flood E
-    python -m segway_agent.evaluate --qtable q.npz --size 32 --flood A --gif out/ep.gif
+    python -m segway_agent.cli.evaluate --policy astar --size 64 --density dense --flood E
+    python -m segway_agent.cli.evaluate --qtable q.npz --size 32 --flood A --gif out/ep.gif
 
 A Q-table is checked against the world's observation configuration before it runs. Every
 method faces the same episodes (see :mod:`segway_agent.evaluation`), so numbers from here,
@@ -23,10 +23,10 @@ from hazard_sim.replay import run_episode, save_episode
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import HazardWorld, Rewards
 
-from .evaluation import episode_rng, evaluate
-from .policies import LearnedPolicy, make_policy
-from .qtable import QTableError, check_observation, load_learner
-from .training import observation_meta
+from ..evaluation import episode_rng, evaluate
+from ..policies import LearnedPolicy, make_policy
+from ..qtable import QTableError, check_observation, load_learner
+from ..training import observation_meta
 
 
 def build_parser() -> argparse.ArgumentParser:

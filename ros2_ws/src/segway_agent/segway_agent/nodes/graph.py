@@ -28,7 +28,7 @@ from hazard_sim.nodes.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 
-from .nodes.agent import AgentNode
+from .agent import AgentNode
 
 PHASE_NAMES = {AgentPhase.PERCEPTION: "PERCEPTION", AgentPhase.ACTION: "ACTION",
                AgentPhase.INSURANCE: "INSURANCE", AgentPhase.SUCCEEDED: "SUCCEEDED",

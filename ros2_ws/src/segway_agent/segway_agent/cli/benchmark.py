@@ -1,7 +1,7 @@
 """``benchmark``: the report's experiment over sizes x densities x flood types.
 
     ros2 run segway_agent benchmark --profile quick --workers 2 --out results/quick
-    python -m segway_agent.benchmark --profile full --out results/full
+    python -m segway_agent.cli.benchmark --profile full --out results/full
 
 For every cell (size, density, flood) it trains Double-Q and Q-learning from scratch on the 10
 benchmark maps (the historic success rate per epoch is the convergence curve), then evaluates
@@ -43,10 +43,10 @@ from hazard_sim.generator import BENCHMARK_SIZES
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.world import Rewards
 
-from .evaluation import evaluate
-from .policies import ALIASES, LearnedPolicy, make_policy
+from ..evaluation import evaluate
+from ..policies import ALIASES, LearnedPolicy, make_policy
 from .train import add_learning_args, learner_config, sensors_of
-from .training import TrainConfig, train
+from ..training import TrainConfig, train
 
 PROFILES = {"quick": {"iterations": 200, "pairs": 20}, "full": {"iterations": 1000, "pairs": 100}}
 LEARNED = {"double-q": "double_q", "q-learning": "q"}

@@ -1,7 +1,7 @@
 """``segway_agent demo``: the main job. The whole graph on the default scenario, shown as it runs.
 
     ros2 run segway_agent demo                      # under ROS
-    python -m segway_agent.demo --fail-at 12        # with the project venv and overlay
+    python -m segway_agent.cli.demo --fail-at 12        # with the project venv and overlay
 
 Starts the world (lockstep by default), the observation station and the agent in this process
 on one executor; they talk over real topics. The sensors fail at ``--fail-at`` (and come back at
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
 
-    from .graph import run_graph
+    from ..nodes.graph import run_graph
 
     tty = sys.stdout.isatty()
     every = args.show_every or (1 if tty else 6)

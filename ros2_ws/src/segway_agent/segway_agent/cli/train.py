@@ -1,7 +1,7 @@
 """``train``: train Double-Q (or Q) on one benchmark cell and write the Q-tables.
 
     ros2 run segway_agent train --size 32 --density sparse --flood A --out runs/32-sparse-A
-    python -m segway_agent.train --size 64 --flood E --iterations 1000 --seed 1 --out runs/x
+    python -m segway_agent.cli.train --size 64 --flood E --iterations 1000 --seed 1 --out runs/x
 
 Re-running with the same ``--out`` resumes from the last checkpoint (``--no-resume`` refuses
 to touch an existing run instead). At the end it evaluates the greedy policy on the standard
@@ -21,11 +21,11 @@ from hazard_sim.fileio import atomic_write_text
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import Rewards
 
-from .evaluation import evaluate
-from .learners import LEARNERS, EpsilonSchedule, LearnerConfig
-from .policies import LearnedPolicy
-from .qtable import QTableError
-from .training import DEFAULT_LEARNER, DEFAULT_REWARDS, TrainConfig, train
+from ..evaluation import evaluate
+from ..learners import LEARNERS, EpsilonSchedule, LearnerConfig
+from ..policies import LearnedPolicy
+from ..qtable import QTableError
+from ..training import DEFAULT_LEARNER, DEFAULT_REWARDS, TrainConfig, train
 
 
 def add_learning_args(ap: argparse.ArgumentParser) -> None:

@@ -1,0 +1,1 @@
+"""Command-line tools: ``train``, ``evaluate``, ``benchmark`` and ``demo`` (the main job)."""
