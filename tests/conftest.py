@@ -2,10 +2,11 @@
 
 import os
 
-# Every test process keeps DDS on this machine and in a domain of its own (rclpy tests).
+# Every test process keeps DDS on this machine, in the caller's domain if one was chosen
+# (scripts/env.sh picks one per run), else in a domain of its own (rclpy tests).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
-os.environ["ROS_DOMAIN_ID"] = str(120 + os.getpid() % 100)
+os.environ.setdefault("ROS_DOMAIN_ID", str(120 + os.getpid() % 100))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from hypothesis import HealthCheck, settings  # noqa: E402
