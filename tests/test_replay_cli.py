@@ -37,10 +37,10 @@ def test_cli_generate_show_replay_figure(tmp_path, capsys):
     out = tmp_path / "m.map"
     assert main(["generate", "--size", "16", "--density", "dense", "--seed", "2", "-o", str(out)]) == 0
     assert GridMap.load(out).shape == (16, 16)
-    assert main(["show", "--map", str(out), "--flood", "C", "--tick", "5"]) == 0
+    assert main(["show", "--map-file", str(out), "--flood-type", "C", "--tick", "5"]) == 0
     shown = capsys.readouterr().out
     assert "#" in shown and "R" in shown
-    assert main(["replay", "--size", "32", "--flood", "D", "--gif", str(tmp_path / "r.gif"),
+    assert main(["replay", "--size", "32", "--flood-type", "D", "--gif", str(tmp_path / "r.gif"),
                  "--quiet"]) == 0
     assert (tmp_path / "r.gif").stat().st_size > 0
     assert main(["figure", "--size", "32", "-o", str(tmp_path / "f.png")]) == 0
@@ -50,5 +50,5 @@ def test_cli_generate_show_replay_figure(tmp_path, capsys):
 def test_cli_bad_map_file_is_a_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.map"
     bad.write_text("S..\nS?.\n")
-    assert main(["show", "--map", str(bad)]) == 2
+    assert main(["show", "--map-file", str(bad)]) == 2
     assert "line 2, column 2: unknown symbol '?'" in capsys.readouterr().err

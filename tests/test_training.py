@@ -7,8 +7,9 @@ from segway_agent.policies import LearnedPolicy, make_policy
 from segway_agent.qtable import load_learner
 from segway_agent.cli.train import main as train_main
 from segway_agent.training import TrainConfig, observation_meta, train
+from hazard_sim.scenario import Scenario
 
-SMALL = dict(size=16, flood="A", maps=(0, 1), iterations=30, epoch=10)
+SMALL = dict(scenario=Scenario(size=16, flood_type="A"), maps=(0, 1), iterations=30, epoch=10)
 
 
 def test_training_is_deterministic_under_a_seed():
@@ -23,7 +24,7 @@ def test_training_is_deterministic_under_a_seed():
 
 @pytest.mark.parametrize("flood", ["A", "E"])
 def test_interrupted_run_resumes_exactly(tmp_path, flood):
-    cfg = TrainConfig(**{**SMALL, "flood": flood}, seed=2)
+    cfg = TrainConfig(**{**SMALL, "scenario": Scenario(size=16, flood_type=flood)}, seed=2)
     whole = train(cfg, tmp_path / "whole", checkpoint_every=5, progress=False)
     part = tmp_path / "part"
     train(cfg, part, checkpoint_every=5, progress=False, stop_after=13)  # "killed" at 13
@@ -53,12 +54,12 @@ def test_bad_training_config():
 
 
 def test_learning_beats_random_and_evaluation_is_shared():
-    res = train(TrainConfig(size=16, flood="D", maps=(0, 1, 2), iterations=150, epoch=50, seed=1),
+    sc = Scenario(size=16, flood_type="D")
+    res = train(TrainConfig(scenario=sc, maps=(0, 1, 2), iterations=150, epoch=50, seed=1),
                 progress=False)
-    learned = evaluate(lambda: LearnedPolicy(res.learner), 16, "sparse", "D", maps=(0, 1, 2),
-                       pairs=30, rewards=res.config.rewards)
-    rnd = evaluate(lambda: make_policy("random"), 16, "sparse", "D", maps=(0, 1, 2), pairs=30)
-    astar = evaluate(lambda: make_policy("a*"), 16, "sparse", "D", maps=(0, 1, 2), pairs=30)
+    learned = evaluate(lambda: LearnedPolicy(res.learner), sc, maps=(0, 1, 2), pairs=30)
+    rnd = evaluate(lambda: make_policy("random"), sc, maps=(0, 1, 2), pairs=30)
+    astar = evaluate(lambda: make_policy("a*"), sc, maps=(0, 1, 2), pairs=30)
     assert learned.episodes == rnd.episodes == astar.episodes == 90
     assert astar.rate == 1.0
     assert learned.rate > rnd.rate + 0.3
@@ -73,7 +74,7 @@ def test_wilson_interval():
 
 def test_train_cli(tmp_path, capsys):
     out = tmp_path / "run"
-    argv = ["--size", "16", "--flood", "B", "--maps", "0", "--iterations", "20", "--epoch", "10",
+    argv = ["--size", "16", "--flood-type", "B", "--maps", "0", "--iterations", "20", "--epoch", "10",
             "--out", str(out), "--quiet", "--eval-pairs", "5"]
     assert train_main(argv) == 0
     text = capsys.readouterr().out
@@ -114,7 +115,7 @@ def test_evaluate_cli(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "double_q from" in text and "over 5 episodes" in text and (tmp_path / "ep.gif").exists()
     assert json.loads(out.read_text())["episodes"] == 5
-    assert evaluate_main(["--policy", "astar", "--maps", "0", "--pairs", "3", "--flood", "D"]) == 0
+    assert evaluate_main(["--policy", "astar", "--maps", "0", "--pairs", "3", "--flood-type", "D"]) == 0
     assert "success 100.0%" in capsys.readouterr().out
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"nope")

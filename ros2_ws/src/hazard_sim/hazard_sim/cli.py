@@ -15,50 +15,34 @@ from pathlib import Path
 
 import numpy as np
 
-from . import render
+from . import render, scenario
 from .floods import FLOOD_TYPES, FloodConfig
-from .generator import DENSITIES, benchmark_map, generate_map
+from .generator import benchmark_map, generate_map
 from .grid import GridMap, MapFormatError
 from .replay import flee_west, random_policy, run_episode, save_episode
 from .world import HazardWorld
 
 
 def _add_map_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--map", type=Path, help="a .map file (instead of a benchmark map)")
-    p.add_argument("--size", type=int, default=32, help="benchmark map size [cells] (default 32)")
-    p.add_argument("--density", choices=sorted(DENSITIES), default="sparse")
-    p.add_argument("--index", type=int, default=0, help="benchmark map index 0-9 (default 0)")
-
-
-def _load_map(args) -> GridMap:
-    if args.map is not None:
-        return GridMap.load(args.map)
-    return benchmark_map(args.size, args.density, args.index).map
-
-
-def _flood(args) -> FloodConfig:
-    extra = {}
-    for name in ("speed", "onset", "ping_rate", "max_radius"):
-        v = getattr(args, name, None)
-        if v is not None:
-            extra[name] = v
-    if getattr(args, "geodesic", False):
-        extra["spread"] = "geodesic"
-    return FloodConfig(kind=args.flood, **extra)
+    scenario.add_arguments(p, groups=("map",))
 
 
 def _add_flood_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--flood", default="A", choices=list(FLOOD_TYPES), help="flood type (default A)")
-    p.add_argument("--speed", type=float, help="dr or dd [cells/tick] (default per type)")
-    p.add_argument("--onset", type=int, help="calm ticks before the water starts")
-    p.add_argument("--ping-rate", type=float, help="E: new pings per tick (Poisson mean)")
-    p.add_argument("--max-radius", type=float, help="largest ping radius [cells]")
-    p.add_argument("--geodesic", action="store_true", help="water flows around obstacles")
+    scenario.add_arguments(p, groups=("flood",))
+
+
+def _load_map(args) -> GridMap:
+    m = scenario.from_args(args).load_map()
+    return m if isinstance(m, GridMap) else m.map
+
+
+def _flood(args) -> FloodConfig:
+    return scenario.from_args(args).flood_config()
 
 
 def cmd_generate(args) -> int:
     if args.benchmark:
-        gmap = benchmark_map(args.size, args.density, args.index).map
+        gmap = benchmark_map(args.size, args.density, args.map_index).map
     else:
         gmap = generate_map(args.size, args.height, args.density, seed=args.seed)
     if args.output:
@@ -82,7 +66,7 @@ def cmd_show(args) -> int:
 
 def cmd_replay(args) -> int:
     gmap = _load_map(args)
-    world = HazardWorld(gmap, _flood(args), max_steps=args.max_steps)
+    world = HazardWorld(gmap, _flood(args), max_steps=args.max_steps or None)
     rng = np.random.default_rng(args.seed)
     world.reset(rng)
     policy = {"random": random_policy, "flee": flee_west}[args.policy](rng)
@@ -130,12 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("generate", help="write a generated or benchmark map")
-    p.add_argument("--size", type=int, default=32, help="width [cells] (default 32)")
-    p.add_argument("--height", type=int, help="height [cells] (default: the width)")
-    p.add_argument("--density", choices=sorted(DENSITIES), default="sparse")
+    scenario.add_arguments(p, groups=("map",), skip=("map_file",))
+    p.add_argument("--height", type=int, help="height [cells] (default: the --size)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--benchmark", action="store_true", help="the benchmark map --index instead")
-    p.add_argument("--index", type=int, default=0)
+    p.add_argument("--benchmark", action="store_true", help="the benchmark map --map-index instead")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     p.set_defaults(func=cmd_generate)
 
@@ -149,9 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help="run one episode and write a GIF")
     _add_map_args(p)
     _add_flood_args(p)
+    scenario.add_arguments(p, groups=("episode",))
     p.add_argument("--policy", choices=("flee", "random"), default="flee")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-steps", type=int)
     p.add_argument("--gif", type=Path)
     p.add_argument("--frames", type=Path, help="folder for one PNG per tick")
     p.add_argument("--fps", type=float, default=8.0)

@@ -14,10 +14,9 @@ from typing import Callable
 
 import numpy as np
 
-from hazard_sim.floods import FloodConfig
 from hazard_sim.generator import benchmark_map
-from hazard_sim.sensors import SensorConfig
-from hazard_sim.world import HazardWorld, Rewards, Status
+from hazard_sim.scenario import Scenario
+from hazard_sim.world import HazardWorld, Status
 
 from .policies import Policy
 
@@ -62,12 +61,13 @@ def episode_rng(seed: int, size: int, density: str, flood: str, map_index: int,
     return np.random.default_rng(ss)
 
 
-def evaluate(make: Callable[[], Policy], size: int, density: str, flood: str,
-             flood_params: dict | None = None, sensors: SensorConfig | None = None,
-             rewards: Rewards | None = None, maps=range(10), pairs: int = 100, seed: int = 0,
-             max_steps: int | None = None) -> EvalResult:
-    """Run ``make()``'s policy on ``pairs`` standard pairs of each map in ``maps``."""
-    fc = FloodConfig.from_dict({"kind": flood, **(flood_params or {})})
+def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pairs: int = 100,
+             seed: int = 0) -> EvalResult:
+    """Run ``make()``'s policy on ``pairs`` standard pairs of each benchmark map in ``maps`` of
+    the scenario's size and density, under its flood, sensors, rewards and step limit."""
+    fc = scenario.flood_config()
+    size, density = scenario.size, scenario.density
+    sensors, rewards, max_steps = scenario.sensor_config(), scenario.reward_config(), scenario.steps_limit
     ok, ticks = 0, []
     outcomes = {s.name.lower(): 0 for s in Status if s != Status.RUNNING}
     n = 0

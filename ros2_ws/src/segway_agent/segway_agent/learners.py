@@ -52,7 +52,7 @@ from __future__ import annotations
 import math
 import random
 from operator import add
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Hashable
 
 from hazard_sim.config import check_known
@@ -61,14 +61,19 @@ State = Hashable
 UPDATE_RULES = ("random", "alternate")
 
 
+def _opt(default, help: str, **extra):
+    """A learner setting: its default and the help text the command-line tools show."""
+    return field(default=default, metadata={"help": help, **extra})
+
+
 @dataclass(frozen=True)
 class EpsilonSchedule:
     """start, floor in [0, 1]; decay in (0, 1]; decay_every ``episode`` or ``step``."""
 
-    start: float = 1.0
-    decay: float = 0.999
-    floor: float = 0.05
-    decay_every: str = "episode"
+    start: float = _opt(1.0, "epsilon at the start, in [0, 1]")
+    decay: float = _opt(0.999, "epsilon factor per decay, in (0, 1]")
+    floor: float = _opt(0.05, "lowest epsilon, in [0, 1]")
+    decay_every: str = _opt("episode", "when epsilon decays", choices=("episode", "step"))
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.start <= 1.0:
@@ -94,13 +99,14 @@ class LearnerConfig:
     update_rule: Double-Q's table choice, ``random`` (coin) or ``alternate``.
     """
 
-    alpha: float = 0.2
-    alpha_visits: float = 0.0
-    gamma: float = 0.95
-    q_init: float = 0.0
-    bounded: bool = False
-    update_rule: str = "random"
-    epsilon: EpsilonSchedule = EpsilonSchedule()
+    alpha: float = _opt(0.2, "learning rate, in (0, 1]")
+    alpha_visits: float = _opt(0.0, "omega >= 0 for alpha / n(s,a)**omega (0: constant alpha)")
+    gamma: float = _opt(0.95, "discount, in [0, 1]")
+    q_init: float = _opt(0.0, "initial value of every Q entry")
+    bounded: bool = _opt(False, "the report's bounded TD step (eq. 3)")
+    update_rule: str = _opt("random", "Double-Q table choice: a coin (van Hasselt) or alternate "
+                            "(the report's interleaving)", choices=UPDATE_RULES)
+    epsilon: EpsilonSchedule = _opt(EpsilonSchedule(), "exploration schedule", prefix="eps")
 
     def __post_init__(self) -> None:
         if isinstance(self.epsilon, dict):

@@ -20,15 +20,16 @@ import io
 import json
 import os
 from operator import add
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from hazard_sim.config import check_known
 from hazard_sim.floods import FloodConfig
-from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, DENSITIES, benchmark_map
+from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, benchmark_map
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
+from hazard_sim.scenario import Scenario
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
@@ -37,7 +38,6 @@ from .learners import (LEARNERS, DoubleQLearner, EpsilonSchedule, LearnerConfig,
 from .qtable import QTableError, load_learner, save_learner
 
 OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, see HazardWorld.key
-DEFAULT_REWARDS = {"progress": 0.02}
 # the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
 DEFAULT_LEARNER = LearnerConfig(alpha=0.5, gamma=0.95,
                                 epsilon=EpsilonSchedule(start=1.0, decay=0.995, floor=0.05))
@@ -48,31 +48,42 @@ def observation_meta(sensors: SensorConfig) -> dict:
     return {"encoding": OBSERVATION_ENCODING, "n_actions": N_ACTIONS, **sensors.to_dict()}
 
 
+def table_scenario(meta: dict) -> Scenario:
+    """The scenario a saved Q-table was trained on, from its metadata (the sensors from its
+    observation record; the rest from the training config when the file has one)."""
+    cfg = meta.get("training", {}).get("config", {})
+    sc = cfg.get("scenario")
+    if isinstance(sc, dict):
+        base = Scenario.from_dict(sc)
+    else:  # a table written before the scenario existed: size/flood/rewards fields
+        old = cfg.get("rewards", {}) if isinstance(cfg.get("rewards"), dict) else {}
+        base = Scenario(**{"reward_" + k: v for k, v in old.items()})
+    obs = meta.get("observation", {})
+    return base.with_(**{k: obs[k] for k in ("window", "sonar_range", "regions", "forecast")
+                         if k in obs})
+
+
 @dataclass(frozen=True)
 class TrainConfig:
-    """Everything that determines a training run (saved as ``config.json``)."""
+    """Everything that determines a training run (saved as ``config.json``).
 
-    size: int = 32
-    density: str = "sparse"
-    flood: str = "A"
-    flood_params: dict = field(default_factory=dict)
+    scenario: map size and density, flood, sensors, episode limit and rewards
+    (:class:`hazard_sim.scenario.Scenario`; its ``map_index`` / ``map_file`` are not used:
+    training plays the benchmark maps ``maps``). iterations: one episode per map each. epoch:
+    iterations per point of the convergence curve (the report's 50).
+    """
+
+    scenario: Scenario = Scenario()
     maps: tuple = tuple(range(BENCHMARK_MAPS_PER_DENSITY))
     iterations: int = 1000
     epoch: int = 50
     learner: str = "double_q"
     learner_config: LearnerConfig = DEFAULT_LEARNER
-    sensors: SensorConfig = SensorConfig()
-    rewards: Rewards = Rewards(**DEFAULT_REWARDS)
-    max_steps: int | None = None
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
             raise ValueError(f"learner must be one of {sorted(LEARNERS)}, got {self.learner!r}")
-        if self.density not in DENSITIES:
-            raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {self.density!r}")
-        if not isinstance(self.size, int) or self.size < 8:
-            raise ValueError(f"size must be an int >= 8, got {self.size!r}")
         for name in ("iterations", "epoch"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
@@ -81,22 +92,40 @@ class TrainConfig:
         if not maps or any(not 0 <= m < BENCHMARK_MAPS_PER_DENSITY for m in maps):
             raise ValueError(f"maps must be benchmark map indices in [0, 9], got {self.maps!r}")
         object.__setattr__(self, "maps", maps)
-        for name, cls in (("learner_config", LearnerConfig), ("sensors", SensorConfig),
-                          ("rewards", Rewards)):
+        for name, cls in (("learner_config", LearnerConfig), ("scenario", Scenario)):
             v = getattr(self, name)
             if isinstance(v, dict):
                 object.__setattr__(self, name, cls.from_dict(v))
-        self.flood_config()  # validate
+
+    # shortcuts into the scenario
+    @property
+    def size(self) -> int:
+        return self.scenario.size
+
+    @property
+    def density(self) -> str:
+        return self.scenario.density
+
+    @property
+    def flood(self) -> str:
+        return self.scenario.flood_type
+
+    @property
+    def sensors(self) -> SensorConfig:
+        return self.scenario.sensor_config()
+
+    @property
+    def rewards(self) -> Rewards:
+        return self.scenario.reward_config()
 
     def flood_config(self) -> FloodConfig:
-        return FloodConfig.from_dict({"kind": self.flood, **self.flood_params})
+        return self.scenario.flood_config()
 
     def to_dict(self) -> dict:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["maps"] = list(self.maps)
         d["learner_config"] = self.learner_config.to_dict()
-        d["sensors"] = self.sensors.to_dict()
-        d["rewards"] = self.rewards.to_dict()
+        d["scenario"] = self.scenario.to_dict()
         return d
 
     @classmethod
@@ -167,7 +196,8 @@ def make_worlds(cfg: TrainConfig) -> list[tuple[object, HazardWorld]]:
     out = []
     for i in cfg.maps:
         bm = benchmark_map(cfg.size, cfg.density, i)
-        out.append((bm, HazardWorld(bm.map, fc, cfg.sensors, cfg.rewards, cfg.max_steps)))
+        out.append((bm, HazardWorld(bm.map, fc, cfg.sensors, cfg.rewards,
+                                    cfg.scenario.steps_limit)))
     return out
 
 

@@ -41,12 +41,12 @@ from pathlib import Path
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import BENCHMARK_SIZES
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
-from hazard_sim.world import Rewards
 
 from ..evaluation import evaluate
 from ..policies import ALIASES, LearnedPolicy, make_policy
-from .train import add_learning_args, learner_config, sensors_of
-from ..training import TrainConfig, train
+from ..training import DEFAULT_LEARNER, TrainConfig, train
+from .options import (TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
+                      learner_config_of, scenario_of)
 
 PROFILES = {"quick": {"iterations": 200, "pairs": 20}, "full": {"iterations": 1000, "pairs": 100}}
 LEARNED = {"double-q": "double_q", "q-learning": "q"}
@@ -73,7 +73,7 @@ def run_task(task: dict) -> dict:
     t0 = time.perf_counter()
     size, density, flood, method = task["size"], task["density"], task["flood"], task["method"]
     base: TrainConfig = TrainConfig.from_dict(task["train"])
-    cfg = replace(base, size=size, density=density, flood=flood)
+    cfg = replace(base, scenario=base.scenario.with_(size=size, density=density, flood_type=flood))
     row = {"size": size, "density": density, "flood": flood, "method": method}
     curve = []
     if method in LEARNED:
@@ -82,15 +82,13 @@ def run_task(task: dict) -> dict:
         res = train(cfg, run_dir,
                     checkpoint_every=max(1, cfg.iterations // 10), progress=False)
         curve = res.curve
-        ev = evaluate(lambda: LearnedPolicy(res.learner), size, density, flood,
-                      sensors=cfg.sensors, rewards=cfg.rewards, maps=cfg.maps,
-                      pairs=task["pairs"], seed=cfg.seed, max_steps=cfg.max_steps)
+        ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, maps=cfg.maps,
+                      pairs=task["pairs"], seed=cfg.seed)
         row["states"] = res.learner.n_states
         row["final_epoch_success"] = res.final_epoch_success
     else:
-        ev = evaluate(lambda: make_policy(method, seed=cfg.seed), size, density, flood,
-                      sensors=cfg.sensors, rewards=cfg.rewards, maps=cfg.maps,
-                      pairs=task["pairs"], seed=cfg.seed, max_steps=cfg.max_steps)
+        ev = evaluate(lambda: make_policy(method, seed=cfg.seed), cfg.scenario, maps=cfg.maps,
+                      pairs=task["pairs"], seed=cfg.seed)
     row.update(ev.to_dict())
     row["seconds"] = time.perf_counter() - t0
     out = {"row": row, "curve": curve, "signature": task_signature(task)}
@@ -243,7 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--reported", type=Path, help="the report's numbers (default docs/reported-success-rates.csv)")
     ap.add_argument("--quiet", action="store_true")
-    add_learning_args(ap)
+    # every scenario setting but the three the benchmark sweeps over
+    add_scenario_arguments(ap, skip=TRAINING_SKIP + ("size", "density", "flood_type"))
+    add_learner_arguments(ap, DEFAULT_LEARNER)
     return ap
 
 
@@ -257,9 +257,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return 2
     try:
-        base = TrainConfig(iterations=args.iterations, learner_config=learner_config(args),
-                           sensors=sensors_of(args), rewards=Rewards(progress=args.progress),
-                           seed=args.seed)
+        base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
+                           learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -1,8 +1,8 @@
 """``evaluate``: success rate of a policy on a benchmark cell's standard pairs.
 
-    ros2 run segway_agent evaluate --qtable runs/32-sparse-A/qtable.npz --flood B
-    python -m segway_agent.cli.evaluate --policy astar --size 64 --density dense --flood E
-    python -m segway_agent.cli.evaluate --qtable q.npz --size 32 --flood A --gif out/ep.gif
+    ros2 run segway_agent evaluate --qtable runs/32-sparse-A/qtable.npz --flood-type B
+    python -m segway_agent.cli.evaluate --policy astar --size 64 --density dense --flood-type E
+    python -m segway_agent.cli.evaluate --qtable q.npz --size 32 --flood-type A --gif out/ep.gif
 
 A Q-table is checked against the world's observation configuration before it runs. Every
 method faces the same episodes (see :mod:`segway_agent.evaluation`), so numbers from here,
@@ -16,17 +16,17 @@ import json
 import sys
 from pathlib import Path
 
-from hazard_sim.floods import FLOOD_TYPES, FloodConfig
-from hazard_sim.generator import DENSITIES, benchmark_map
 from hazard_sim.fileio import atomic_write_text
+from hazard_sim.generator import benchmark_map
 from hazard_sim.replay import run_episode, save_episode
-from hazard_sim.sensors import SensorConfig
-from hazard_sim.world import HazardWorld, Rewards
+from hazard_sim.scenario import names
+from hazard_sim.world import HazardWorld
 
 from ..evaluation import episode_rng, evaluate
 from ..policies import LearnedPolicy, make_policy
 from ..qtable import QTableError, check_observation, load_learner
-from ..training import observation_meta
+from ..training import observation_meta, table_scenario
+from .options import add_scenario_arguments, scenario_of
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,52 +36,49 @@ def build_parser() -> argparse.ArgumentParser:
     who.add_argument("--qtable", type=Path, help="a Q-table file (greedy policy)")
     who.add_argument("--policy", choices=("astar", "astar-now", "random", "a*", "a*-now"),
                      help="a baseline instead: astar (with the forecast), astar-now, random")
-    ap.add_argument("--size", type=int, default=32)
-    ap.add_argument("--density", choices=sorted(DENSITIES), default="sparse")
-    ap.add_argument("--flood", choices=list(FLOOD_TYPES), default="A")
     ap.add_argument("--maps", type=int, nargs="+", default=list(range(10)))
     ap.add_argument("--pairs", type=int, default=100, help="standard pairs per map (default 100)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the episodes' flood draws")
     ap.add_argument("--gif", type=Path, help="record the first episode as a GIF")
     ap.add_argument("--json", type=Path, help="write the result as JSON")
+    # with --qtable, the sensors and rewards come from the table's own metadata
+    add_scenario_arguments(ap)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        sc = scenario_of(args)
         if args.qtable is not None:
             learner, meta = load_learner(args.qtable)
-            obs = meta["observation"]
-            sensors = SensorConfig.from_dict({k: obs[k] for k in ("window", "sonar_range", "regions",
-                                                                  "forecast") if k in obs})
-            check_observation(meta, observation_meta(sensors), args.qtable)  # encoding, n_actions
-            rewards = Rewards.from_dict(meta["training"].get("config", {}).get("rewards", {}))
+            trained = table_scenario(meta)
+            # the table fixes what it observes (sensors) and what it was trained for (rewards)
+            sc = sc.with_(**{n: getattr(trained, n) for n in names("sensors") + names("rewards")})
+            check_observation(meta, observation_meta(sc.sensor_config()), args.qtable)
 
             def make():
                 return LearnedPolicy(learner)
             name = f"{meta['learner']} from {args.qtable}"
         else:
-            sensors, rewards = SensorConfig(), Rewards()
-
             def make():
                 return make_policy(args.policy, seed=args.seed)
             name = {"astar": "a*", "astar-now": "a*-now"}.get(args.policy, args.policy)
-        ev = evaluate(make, args.size, args.density, args.flood, sensors=sensors, rewards=rewards,
-                      maps=args.maps, pairs=args.pairs, seed=args.seed)
+        ev = evaluate(make, sc, maps=args.maps, pairs=args.pairs, seed=args.seed)
     except (QTableError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     lo, hi = ev.ci95
-    print(f"{name} on {args.size}x{args.size} {args.density}, flood {args.flood}: success "
+    print(f"{name} on {sc.size}x{sc.size} {sc.density}, flood {sc.flood_type}: success "
           f"{ev.rate:.1%} (95% CI {lo:.1%}-{hi:.1%}) over {ev.episodes} episodes; {ev.outcomes}")
     if args.json:
         atomic_write_text(args.json, json.dumps({"policy": name, **ev.to_dict()}, indent=2) + "\n")
     if args.gif:
-        bm = benchmark_map(args.size, args.density, args.maps[0])
-        world = HazardWorld(bm.map, FloodConfig(args.flood), sensors, rewards)
+        bm = benchmark_map(sc.size, sc.density, args.maps[0])
+        world = HazardWorld(bm.map, sc.flood_config(), sc.sensor_config(), sc.reward_config(),
+                            sc.steps_limit)
         sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
-        world.reset(episode_rng(args.seed, args.size, args.density, args.flood, args.maps[0], 0),
+        world.reset(episode_rng(args.seed, sc.size, sc.density, sc.flood_type, args.maps[0], 0),
                     start=(sx, sy), goal=(gx, gy))
         policy = make()
         policy.reset(world)

@@ -1,0 +1,74 @@
+"""Command-line options derived from the settings' own declarations, shared by the tools.
+
+Scenario options come from :mod:`hazard_sim.scenario` (``--flood-type``, ``--flood-speed``, ...);
+learner options from the fields of :class:`~segway_agent.learners.LearnerConfig` (their
+``metadata["help"]``; a nested dataclass such as the epsilon schedule gets its ``prefix``:
+``--eps-decay``). Nothing is typed twice: a new field is a new option.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from typing import Any
+
+from hazard_sim import scenario
+from hazard_sim.scenario import Scenario
+
+from ..learners import LearnerConfig
+
+# training plays the benchmark maps given by --maps; a single map index or file is for the
+# world node, the demo and the Gymnasium env
+TRAINING_SKIP = ("map_index", "map_file")
+
+
+def add_scenario_arguments(ap: argparse.ArgumentParser, skip=TRAINING_SKIP, defaults=None) -> None:
+    scenario.add_arguments(ap, skip=skip, defaults=defaults)
+
+
+def scenario_of(args: argparse.Namespace, base: Scenario | None = None) -> Scenario:
+    return scenario.from_args(args, base)
+
+
+def _dest(prefix: str, name: str) -> str:
+    return f"{prefix}_{name}" if prefix else name
+
+
+def _add_dataclass(g, cls, default, prefix: str = "") -> None:
+    for f in dataclasses.fields(cls):
+        value = getattr(default, f.name)
+        meta = f.metadata
+        if dataclasses.is_dataclass(value):
+            _add_dataclass(g, type(value), value, meta.get("prefix", f.name))
+            continue
+        flag = "--" + _dest(prefix, f.name).replace("_", "-")
+        kw: dict[str, Any] = {"dest": _dest(prefix, f.name), "default": value,
+                              "help": f"{meta.get('help', f.name)} (default {value})"}
+        if isinstance(value, bool):
+            kw["action"] = argparse.BooleanOptionalAction
+        elif "choices" in meta:
+            kw["choices"] = tuple(meta["choices"])
+        else:
+            kw.update(type=type(value), metavar=type(value).__name__.upper())
+        g.add_argument(flag, **kw)
+
+
+def _build_dataclass(cls, default, args, prefix: str = ""):
+    values = {}
+    for f in dataclasses.fields(cls):
+        value = getattr(default, f.name)
+        if dataclasses.is_dataclass(value):
+            values[f.name] = _build_dataclass(type(value), value, args,
+                                              f.metadata.get("prefix", f.name))
+        else:
+            values[f.name] = getattr(args, _dest(prefix, f.name))
+    return cls(**values)
+
+
+def add_learner_arguments(ap: argparse.ArgumentParser, default: LearnerConfig) -> None:
+    """One option per :class:`LearnerConfig` field (defaults: ``default``)."""
+    _add_dataclass(ap.add_argument_group("learner"), LearnerConfig, default)
+
+
+def learner_config_of(args: argparse.Namespace, default: LearnerConfig) -> LearnerConfig:
+    return _build_dataclass(LearnerConfig, default, args)
