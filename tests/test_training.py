@@ -6,7 +6,8 @@ from segway_agent.evaluation import evaluate, wilson
 from segway_agent.policies import LearnedPolicy, make_policy
 from segway_agent.qtable import load_learner
 from segway_agent.cli.train import main as train_main
-from segway_agent.training import TrainConfig, observation_meta, train
+from segway_agent.qtable import observation_meta
+from segway_agent.training import TrainConfig, train
 from hazard_sim.scenario import Scenario
 
 SMALL = dict(scenario=Scenario(size=16, flood_type="A"), maps=(0, 1), iterations=30, epoch=10)

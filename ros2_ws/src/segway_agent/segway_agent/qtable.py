@@ -36,11 +36,20 @@ from pathlib import Path
 import numpy as np
 
 from hazard_sim.fileio import atomic_write_bytes
+from hazard_sim.sensors import SensorConfig
+from hazard_sim.world import N_ACTIONS
 
 from .learners import LEARNERS, LearnerConfig, TabularLearner
 
 FORMAT = "hazard-relocation-qtable"
 VERSION = 1
+OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, see HazardWorld.key
+
+
+def observation_meta(sensors: SensorConfig) -> dict:
+    """What a Q-table's states mean (the file's ``observation``); a table only fits worlds with
+    the same."""
+    return {"encoding": OBSERVATION_ENCODING, "n_actions": N_ACTIONS, **sensors.to_dict()}
 
 
 class QTableError(ValueError):

@@ -35,17 +35,11 @@ from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
 from .learners import (LEARNERS, DoubleQLearner, EpsilonSchedule, LearnerConfig, QLearner,
                        TabularLearner, make_learner)
-from .qtable import QTableError, load_learner, save_learner
+from .qtable import QTableError, load_learner, observation_meta, save_learner
 
-OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, see HazardWorld.key
 # the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
 DEFAULT_LEARNER = LearnerConfig(alpha=0.5, gamma=0.95,
                                 epsilon=EpsilonSchedule(start=1.0, decay=0.995, floor=0.05))
-
-
-def observation_meta(sensors: SensorConfig) -> dict:
-    """What a Q-table's states mean; a table only fits worlds with the same."""
-    return {"encoding": OBSERVATION_ENCODING, "n_actions": N_ACTIONS, **sensors.to_dict()}
 
 
 def table_scenario(meta: dict) -> Scenario:

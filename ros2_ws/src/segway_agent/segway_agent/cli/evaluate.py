@@ -24,8 +24,8 @@ from hazard_sim.world import HazardWorld
 
 from ..evaluation import episode_rng, evaluate
 from ..policies import LearnedPolicy, make_policy
-from ..qtable import QTableError, check_observation, load_learner
-from ..training import observation_meta, table_scenario
+from ..qtable import QTableError, check_observation, load_learner, observation_meta
+from ..training import table_scenario
 from .options import add_scenario_arguments, scenario_of
 
 

@@ -34,7 +34,7 @@ from hazard_sim.sensors import SensorConfig, observation_key
 from ..phases import Phase, PhaseMachine, Transition
 from ..policies import AStarPolicy, LearnedPolicy
 from ..qtable import QTableError, load_learner
-from ..training import observation_meta
+from ..qtable import observation_meta
 
 DEFAULT_QTABLE = Path(__file__).resolve().parent.parent / "data" / "default_qtable.npz"
 
