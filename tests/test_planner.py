@@ -9,8 +9,8 @@ from hazard_sim.grid import HAZARD, OBSTACLE
 from hazard_sim.replay import run_episode
 from hazard_sim.world import ACTIONS
 from hazard_sim.generator import benchmark_map
-from segway_agent.planner import (action_towards, best_effort_action, chebyshev_distance_to, dilate,
-                                  plan)
+from hazard_sim.gridgraph import chebyshev_distance_to, dilate
+from segway_agent.planner import action_towards, best_effort_action, plan
 from segway_agent.policies import AStarPolicy, make_policy
 
 

@@ -34,7 +34,6 @@ flows around buildings and is held back by them.
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass, fields, replace
 
@@ -42,6 +41,7 @@ import numpy as np
 
 from .config import check_known
 from .grid import GridMap
+from .gridgraph import dijkstra
 from .scenario import DEFAULT_SPEED, EDGES, FLOOD_TYPES, SETTINGS, SPREADS, check  # noqa: F401
 
 NEVER = np.iinfo(np.int32).max
@@ -212,41 +212,8 @@ def _seed_cells(open_: np.ndarray, cx: int, cy: int):
     return [(int(x), int(y), float(dd)) for (y, x), dd in zip(cells, d) if dd <= best + _EPS]
 
 
-_SQRT2 = math.sqrt(2.0)
-
-
 def _geodesic(open_: np.ndarray, sources, limit: float = math.inf) -> np.ndarray:
-    """Dijkstra path length from ``sources`` ``(x, y, d0)`` through open cells, 8-connected,
-    diagonal steps sqrt(2) and no diagonal step between two closed cells. inf where unreached
-    or beyond ``limit``."""
-    h, w = open_.shape
-    op = open_.ravel().tolist()
-    dist = [math.inf] * (h * w)
-    heap = []
-    for x, y, d0 in sources:
-        i = y * w + x
-        if d0 < dist[i]:
-            dist[i] = d0
-            heap.append((d0, i))
-    heapq.heapify(heap)
-    steps = [(-1, 0, 1.0), (1, 0, 1.0), (0, -1, 1.0), (0, 1, 1.0),
-             (-1, -1, _SQRT2), (1, -1, _SQRT2), (-1, 1, _SQRT2), (1, 1, _SQRT2)]
-    while heap:
-        d, i = heapq.heappop(heap)
-        if d > dist[i]:
-            continue
-        y, x = divmod(i, w)
-        for dx, dy, c in steps:
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < w and 0 <= ny < h):
-                continue
-            j = ny * w + nx
-            if not op[j]:
-                continue
-            if dx and dy and not op[y * w + nx] and not op[ny * w + x]:
-                continue
-            nd = d + c
-            if nd < dist[j] and nd <= limit + _EPS:
-                dist[j] = nd
-                heapq.heappush(heap, (nd, j))
-    return np.array(dist).reshape(h, w)
+    """Path length from ``sources`` ``(x, y, d0)`` through open cells over the engine's moves
+    (:func:`hazard_sim.gridgraph.dijkstra`: diagonal steps sqrt(2), no squeezing between two
+    closed cells). inf where unreached or beyond ``limit``."""
+    return dijkstra(~np.asarray(open_, bool), sources, limit, _EPS)

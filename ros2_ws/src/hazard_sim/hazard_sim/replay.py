@@ -16,7 +16,8 @@ import numpy as np
 
 from . import render
 from .grid import FREE, HAZARD
-from .world import ACTIONS, N_ACTIONS, HazardWorld, Status
+from .gridgraph import N_ACTIONS, neighbours
+from .world import HazardWorld, Status
 
 Policy = Callable[[HazardWorld], int]
 
@@ -34,9 +35,9 @@ def flee_west(rng: np.random.Generator) -> Policy:
         codes = world.codes()
         h, w = codes.shape
         best, cands = None, []
-        for a, (dx, dy) in enumerate(ACTIONS):
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < w and 0 <= ny < h) or codes[ny, nx] != FREE:
+        for j, a in neighbours(world.map.obstacles)[y * w + x]:  # the engine's allowed moves
+            nx, ny = j % w, j // w
+            if codes[ny, nx] != FREE:
                 continue
             wet = int((codes[max(0, ny - 1):ny + 2, max(0, nx - 1):nx + 2] == HAZARD).sum())
             score = (nx, wet)

@@ -8,7 +8,8 @@ separately, on commands and on its timer.
 Actions are the 8 moves of the report's 3 x 3 mask, clockwise from north
 (``ACTION_NAMES``): 0 N ``(0, -1)``, 1 NE, 2 E ``(+1, 0)``, 3 SE, 4 S ``(0, +1)``, 5 SW, 6 W, 7 NW.
 A move is *blocked* (the agent stays) when the target is an obstacle or off the map, or when it
-is diagonal and both orthogonal neighbours it passes are obstacles (no squeezing between corners).
+is diagonal and both orthogonal neighbours it passes are obstacles (no squeezing between corners;
+the rule is :func:`hazard_sim.gridgraph.move_table`).
 
 Episode end
     success: the agent is on a safe-zone cell (``status == SUCCEEDED``).
@@ -32,7 +33,6 @@ rewards are no longer within [0, 1].
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from enum import IntEnum
 
@@ -42,12 +42,10 @@ from .config import check_known
 from .floods import NEVER, FloodConfig
 from .generator import default_edge
 from .grid import HAZARD, OBSTACLE, GridMap
+from .gridgraph import ACTION_NAMES, ACTIONS, N_ACTIONS, bfs_distance, move_table  # noqa: F401
 from .scenario import check
 from .sensors import ObservationStation, SensorConfig, sonar_table
 
-ACTIONS = ((0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1))
-ACTION_NAMES = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
-N_ACTIONS = len(ACTIONS)
 
 
 class Status(IntEnum):
@@ -109,29 +107,8 @@ class FullObservation:
 
 def zone_distance(gmap: GridMap) -> np.ndarray:
     """Moves [cells] of the shortest free path from every cell to the safe zone, ignoring water
-    (8-connected, no squeezing between obstacles); ``inf`` for obstacles and cut-off cells."""
-    h, w = gmap.shape
-    free = (~gmap.obstacles).ravel().tolist()
-    dist = [math.inf] * (h * w)
-    frontier = [int(i) for i in np.flatnonzero(gmap.safe.ravel())]
-    for i in frontier:
-        dist[i] = 0.0
-    d = 0.0
-    while frontier:
-        d += 1.0
-        nxt = []
-        for i in frontier:
-            y, x = divmod(i, w)
-            for dx, dy in ACTIONS:
-                nx, ny = x + dx, y + dy
-                if 0 <= nx < w and 0 <= ny < h:
-                    j = ny * w + nx
-                    if free[j] and dist[j] == math.inf and \
-                            not (dx and dy and not free[y * w + nx] and not free[ny * w + x]):
-                        dist[j] = d
-                        nxt.append(j)
-        frontier = nxt
-    return np.array(dist).reshape(h, w)
+    (the engine's moves, :mod:`hazard_sim.gridgraph`); ``inf`` for obstacles and cut-off cells."""
+    return bfs_distance(gmap.obstacles, gmap.safe)
 
 
 class HazardWorld:
@@ -166,9 +143,10 @@ class HazardWorld:
         self._code = static.copy()
         self._code_flat = self._code.reshape(-1)
         self._interior = self._code[p:p + h, p:p + w]
-        blocked = np.ones_like(static)
+        blocked = np.ones(static.shape, bool)
         blocked[p:p + h, p:p + w] = gmap.obstacles
-        self._blocked = bytearray(blocked.tobytes())
+        # per padded cell and action: whether the move is allowed (the one move rule)
+        self._allowed = bytearray(move_table(blocked).tobytes())
         safe = np.zeros_like(static)
         safe[p:p + h, p:p + w] = gmap.safe
         self._safe = bytearray(safe.tobytes())
@@ -176,8 +154,8 @@ class HazardWorld:
         self._pad_index = ((yy + p) * self._W + (xx + p)).ravel()
         self._sonar = sonar_table(gmap.obstacles, self.sensors.sonar_range)
         self._sonar_bytes = [row.tobytes() for row in self._sonar.reshape(-1, 4)]
-        # per action: dx, dy, padded-index step, padded-index step of dy alone
-        self._moves = tuple((dx, dy, dy * self._W + dx, dy * self._W) for dx, dy in ACTIONS)
+        # per action: dx, dy, padded-index step
+        self._moves = tuple((dx, dy, dy * self._W + dx) for dx, dy in ACTIONS)
         self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
         self._start_cells = self._default_start_cells()
         self._zone_dist: list[float] | None = None
@@ -281,10 +259,9 @@ class HazardWorld:
         """Move the agent (no tick) and update ``status``. Returns whether the agent moved."""
         if self.status != Status.RUNNING:
             raise RuntimeError(f"the episode is over ({self.status.name}); call reset()")
-        dx, dy, d, dyi = self._moves[action]
+        dx, dy, d = self._moves[action]
         i = self._i
-        bl = self._blocked
-        if bl[i + d] or (dx and dy and bl[i + dx] and bl[i + dyi]):
+        if not self._allowed[i * 8 + action]:
             self.blocked_last = True
         else:
             self.blocked_last = False

@@ -35,11 +35,11 @@ import numpy as np
 
 from hazard_sim.floods import NEVER
 from hazard_sim.grid import HAZARD, OBSTACLE
-from hazard_sim.world import ACTIONS
+from hazard_sim.gridgraph import (ACTION_OF, N_ACTIONS, chebyshev_distance_to, dilate,
+                                   neighbours, step_cost)
 
 DIAGONAL_COST = 1.0 + 1e-4
-_STEPS = tuple((dx, dy, DIAGONAL_COST if dx and dy else 1.0) for dx, dy in ACTIONS)
-_ACTION_OF = {d: a for a, d in enumerate(ACTIONS)}
+_COST = tuple(step_cost(a, DIAGONAL_COST) for a in range(N_ACTIONS))
 
 
 @dataclass
@@ -59,45 +59,9 @@ class Plan:
 def action_towards(cell: tuple[int, int], nxt: tuple[int, int]) -> int:
     """The action that moves from ``cell`` to the neighbouring ``nxt``."""
     d = (nxt[0] - cell[0], nxt[1] - cell[1])
-    if d not in _ACTION_OF:
+    if d not in ACTION_OF:
         raise ValueError(f"{nxt} is not a neighbour of {cell}")
-    return _ACTION_OF[d]
-
-
-def _grow(mask: np.ndarray) -> np.ndarray:
-    """``mask`` grown by one cell in every direction (3 x 3 dilation)."""
-    rows = mask.copy()
-    rows[1:, :] |= mask[:-1, :]
-    rows[:-1, :] |= mask[1:, :]
-    out = rows.copy()
-    out[:, 1:] |= rows[:, :-1]
-    out[:, :-1] |= rows[:, 1:]
-    return out
-
-
-def chebyshev_distance_to(mask: np.ndarray) -> np.ndarray:
-    """Exact Chebyshev distance [cells] from every cell to the nearest True cell of ``mask``
-    (ignoring obstacles), by repeated 3 x 3 dilation. ``inf`` if ``mask`` is empty."""
-    dist = np.full(mask.shape, np.inf)
-    cur = mask.astype(bool)
-    if not cur.any():
-        return dist
-    dist[cur] = 0
-    d = 0
-    while not cur.all():
-        d += 1
-        grown = _grow(cur)
-        dist[grown & ~cur] = d
-        cur = grown
-    return dist
-
-
-def dilate(mask: np.ndarray, r: int) -> np.ndarray:
-    """``mask`` grown by ``r`` cells in Chebyshev distance."""
-    out = mask.astype(bool)
-    for _ in range(max(0, int(r))):
-        out = _grow(out)
-    return out
+    return ACTION_OF[d]
 
 
 def plan(codes: np.ndarray, start: tuple[int, int], safe: np.ndarray,
@@ -118,7 +82,7 @@ def plan(codes: np.ndarray, start: tuple[int, int], safe: np.ndarray,
     if goal is not None and not safe[goal[1], goal[0]]:
         raise ValueError(f"goal {goal} is not a safe-zone cell")
     blocked = codes == OBSTACLE
-    wall = blocked.ravel().tolist()
+    nbr = neighbours(blocked)
     if arrival is None:
         wet = codes == HAZARD
         if margin > 0:
@@ -167,25 +131,18 @@ def plan(codes: np.ndarray, start: tuple[int, int], safe: np.ndarray,
             return Plan(True, path, expanded, "found")
         if expanded > cap:
             break
-        y, x = divmod(i, w)
         k = ticks[i] + 1
-        for dx, dy, c in _STEPS:
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < w and 0 <= ny < h):
-                continue
-            j = ny * w + nx
+        for j, a in nbr[i]:
             if deny[j] or j in closed:
-                continue
-            if dx and dy and wall[y * w + nx] and wall[ny * w + x]:
                 continue
             if limit is not None and limit[j] <= t0 + k + margin and not safe_l[j]:
                 continue
-            ng = gs + c
+            ng = gs + _COST[a]
             if ng < g.get(j, math.inf):
                 g[j] = ng
                 ticks[j] = k
                 parent[j] = i
-                heapq.heappush(heap, (ng + heur(nx, ny), ng, j))
+                heapq.heappush(heap, (ng + heur(j % w, j // w), ng, j))
     return Plan(False, [], expanded, "no dry path to the safe zone")
 
 
@@ -197,11 +154,9 @@ def best_effort_action(codes: np.ndarray, agent: tuple[int, int], safe: np.ndarr
     h, w = codes.shape
     x, y = agent
     best, cands = None, []
-    for a, (dx, dy, _) in enumerate(_STEPS):
-        nx, ny = x + dx, y + dy
-        if not (0 <= nx < w and 0 <= ny < h) or codes[ny, nx] != 0:
-            continue
-        if dx and dy and codes[y, nx] == OBSTACLE and codes[ny, x] == OBSTACLE:
+    for j, a in neighbours(codes == OBSTACLE)[y * w + x]:
+        nx, ny = j % w, j // w
+        if codes[ny, nx] != 0:
             continue
         if arrival is not None:
             danger = -min(int(arrival[ny, nx]), NEVER)

@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from hazard_sim.gridgraph import chebyshev_distance_to
 from hazard_sim.world import N_ACTIONS, HazardWorld
 
 from .learners import TabularLearner
-from .planner import action_towards, best_effort_action, chebyshev_distance_to, plan
+from .planner import action_towards, best_effort_action, plan
 
 
 class Policy:
