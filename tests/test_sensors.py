@@ -69,7 +69,6 @@ def test_station_regions_and_forecast():
     assert st.vector(5).tolist() == [0, 1, 0, 0]
     assert st.vector(10).tolist() == [0, 2, 0, 0]
     assert st.vector(4).tolist() == [0, 0, 0, 0]  # cache works backwards too
-    assert st.region_of((7, 0), (8, 8)) == 1
 
 
 def test_region_bounds_cover_the_side():

@@ -105,16 +105,6 @@ def test_same_seed_same_episode():
     assert run(11) != run(12)
 
 
-def test_full_observation_is_a_copy():
-    w = world(flood=FloodConfig("B"))
-    w.reset(0, start=(4, 3), goal=(0, 1))
-    fo = w.full_observation()
-    assert fo.agent == (4, 3) and fo.goal == (0, 1) and fo.tick == 0
-    fo.codes[:] = 9
-    assert w.codes().max() <= 2
-    assert w.full_observation(forecast=False).arrival is None
-
-
 @pytest.mark.parametrize("kw, match", [
     (dict(start=(2, 1)), r"start \(2, 1\) is an obstacle"),
     (dict(start=(0, 1)), "in the safe zone"),

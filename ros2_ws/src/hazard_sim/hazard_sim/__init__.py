@@ -1,8 +1,8 @@
 """hazard_sim: the hazard simulation engine of "Double Q-Learning for Citizen Relocation During
 Natural Hazards", as a plain Python library (no ROS import), plus thin ROS 2 nodes.
 
-The engine (``grid``, ``generator``, ``floods``, ``sensors``, ``world``, ``render``) needs numpy
-only; ``hazard_sim.env`` adds the Gymnasium environment (registered on import of this package
+The engine (``scenario``: every setting declared once; ``grid``, ``gridgraph``, ``generator``,
+``floods``, ``sensors``, ``world``, ``render``, ``fileio``) needs numpy only; ``hazard_sim.env`` adds the Gymnasium environment (registered on import of this package
 when Gymnasium is installed); ``hazard_sim.nodes`` holds the ROS nodes.
 """
 
@@ -10,17 +10,17 @@ from .floods import FLOOD_TYPES, NEVER, FloodConfig
 from .generator import (BENCHMARK_SIZES, DENSITIES, BenchmarkMap, benchmark_map, benchmark_suite,
                         generate_map)
 from .grid import FREE, HAZARD, OBSTACLE, GridMap, MapFormatError
+from .scenario import SETTINGS, Scenario
 from .sensors import SONAR_DIRECTIONS, ObservationStation, SensorConfig
-from .world import (ACTION_NAMES, ACTIONS, N_ACTIONS, FullObservation, HazardWorld, Rewards,
-                    Status)
+from .world import ACTION_NAMES, ACTIONS, N_ACTIONS, HazardWorld, Rewards, Status
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ACTIONS", "ACTION_NAMES", "BENCHMARK_SIZES", "BenchmarkMap", "DENSITIES", "FLOOD_TYPES",
-    "FREE", "FloodConfig", "FullObservation", "GridMap", "HAZARD", "HazardWorld",
+    "FREE", "FloodConfig", "GridMap", "HAZARD", "HazardWorld",
     "MapFormatError", "NEVER", "N_ACTIONS", "OBSTACLE", "ObservationStation", "Rewards",
-    "SONAR_DIRECTIONS", "SensorConfig", "Status", "benchmark_map", "benchmark_suite",
+    "SETTINGS", "SONAR_DIRECTIONS", "Scenario", "SensorConfig", "Status", "benchmark_map", "benchmark_suite",
     "generate_map",
 ]
 

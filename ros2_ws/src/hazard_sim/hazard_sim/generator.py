@@ -33,8 +33,9 @@ from functools import lru_cache
 import numpy as np
 
 from .grid import GridMap
+from .scenario import DENSITY_NAMES
 
-DENSITIES = {"sparse": 0.12, "dense": 0.30}
+DENSITIES = dict(zip(DENSITY_NAMES, (0.12, 0.30)))  # obstacle fraction per density name
 DEBRIS_SHARE = 0.20
 BENCHMARK_SIZES = (32, 64, 128)
 BENCHMARK_MAPS_PER_DENSITY = 10

@@ -144,11 +144,6 @@ class ObservationStation:
             e = self._by_interval[i] = (vec, vec.tobytes())
         return e
 
-    def region_of(self, cell: tuple[int, int], shape: tuple[int, int]) -> int:
-        x, y = cell
-        h, w = shape
-        return (y * self.k // h) * self.k + (x * self.k // w)
-
 
 def observation_key(proximity, sonar, station) -> bytes:
     """The partial observation E = (F, S, station) as the bytes tabular learners index by:

@@ -48,6 +48,9 @@ from .sensors import ObservationStation, SensorConfig, sonar_table
 
 
 
+UNREACHABLE_DISTANCE = 4  # x (w + h): the free-path distance [moves] a cut-off cell reads
+
+
 class Status(IntEnum):
     """Where an episode stands. Values match ``hazard_msgs/EpisodeOutcome``."""
 
@@ -86,23 +89,6 @@ class Rewards:
     def from_dict(cls, data: dict) -> "Rewards":
         check_known(cls, data, "reward name")
         return cls(**data)
-
-
-@dataclass(frozen=True)
-class FullObservation:
-    """What a planner with working sensors sees (the report's deterministic Action phase).
-
-    codes: ``uint8 (h, w)`` FREE/OBSTACLE/HAZARD now. arrival: ``int32 (h, w)`` flood arrival
-    ticks (``NEVER`` = never) when a forecast is given, else ``None``. safe: ``bool (h, w)``.
-    agent, goal: ``(x, y)`` cells; goal is the chosen safe point. tick: the current tick.
-    """
-
-    codes: np.ndarray
-    arrival: np.ndarray | None
-    safe: np.ndarray
-    agent: tuple[int, int]
-    goal: tuple[int, int]
-    tick: int
 
 
 def zone_distance(gmap: GridMap) -> np.ndarray:
@@ -161,7 +147,8 @@ class HazardWorld:
         self._zone_dist: list[float] | None = None
         if self.rewards.progress:
             zd = np.full(static.shape, 0.0)
-            zd[p:p + h, p:p + w] = np.minimum(zone_distance(gmap), 4 * (w + h))
+            # cut-off cells (inf) read as far away, not infinitely: the reward stays finite
+            zd[p:p + h, p:p + w] = np.minimum(zone_distance(gmap), UNREACHABLE_DISTANCE * (w + h))
             self._zone_dist = zd.ravel().tolist()
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
@@ -339,10 +326,3 @@ class HazardWorld:
     def codes(self) -> np.ndarray:
         """``uint8 (h, w)`` cell codes now (a view: copy to keep)."""
         return self._interior
-
-    def full_observation(self, forecast: bool = True) -> FullObservation:
-        """The full observation, with the arrival field when ``forecast``. ``codes`` and
-        ``arrival`` are copies; ``safe`` is the map's own mask (static: do not modify it)."""
-        return FullObservation(codes=self._interior.copy(),
-                               arrival=self.arrival.copy() if forecast else None,
-                               safe=self.map.safe, agent=self.agent, goal=self.goal, tick=self.tick)
