@@ -36,6 +36,17 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   rm -f "$VENV/.hazard-build"
 fi
 
+# 1b. Optional: the sweep backends (Ray, Optuna), with HAZARD_SWEEPS=1 (scripts/test.sh sets it)
+if [ "${HAZARD_SWEEPS:-0}" = "1" ]; then
+  sstamp="$VENV/.hazard-sweeps"
+  swant=$(sha256sum requirements-sweeps.txt | cut -d' ' -f1)
+  if [ "$(cat "$sstamp" 2>/dev/null || true)" != "$swant" ]; then
+    echo "setup: installing the optional sweep dependencies (requirements-sweeps.txt: Ray, Optuna)"
+    "${pip[@]}" -r requirements-sweeps.txt
+    echo "$swant" > "$sstamp"
+  fi
+fi
+
 # 2. The workspace
 hazard_overlay
 bstamp="$VENV/.hazard-build"

@@ -1,0 +1,93 @@
+"""The sweep backends: same results everywhere, original errors, prompt cancellation, and a
+local Ray that listens on loopback only (real Ray, 2 CPUs, bounded in time)."""
+
+import math
+import os
+import time
+
+import pytest
+
+from segway_agent.backends import (InlineBackend, ProcessPoolBackend, TaskFailed, make_backend)
+
+TASKS = list(range(12))
+EXPECTED = {i: math.factorial(t) for i, t in enumerate(TASKS)}
+
+
+def _ray_or_skip():
+    import importlib.util
+    if importlib.util.find_spec("ray") is None:  # not imported: the backend sets Ray's env first
+        if os.environ.get("HAZARD_REQUIRE_SWEEPS") == "1":
+            pytest.fail("Ray is required here (scripts/test.sh installs requirements-sweeps.txt)")
+        pytest.skip("Ray not installed (pip install -r requirements-sweeps.txt)")
+
+
+@pytest.mark.parametrize("make", [lambda: InlineBackend(1), lambda: ProcessPoolBackend(2)])
+def test_local_backends_give_every_result_once(make):
+    with make() as be:
+        got = dict(be.imap(math.factorial, TASKS))
+    assert got == EXPECTED
+
+
+@pytest.mark.parametrize("make", [lambda: InlineBackend(1), lambda: ProcessPoolBackend(2)])
+def test_a_failing_task_surfaces_its_own_error(make):
+    with pytest.raises(TaskFailed) as info:
+        with make() as be:
+            list(be.imap(math.sqrt, [4.0, -1.0]))
+    assert info.value.index == 1 and isinstance(info.value.error, ValueError)
+    assert "math domain error" in str(info.value)
+
+
+def test_leaving_early_stops_the_pool_workers():
+    be = ProcessPoolBackend(2)
+    with pytest.raises(KeyboardInterrupt):
+        with be:
+            it = be.imap(time.sleep, [0.0, 30.0, 30.0, 30.0])
+            next(it)
+            procs = list(be._pool._processes.values())
+            raise KeyboardInterrupt  # what Ctrl-C does in the driver
+    t0 = time.monotonic()
+    while any(p.is_alive() for p in procs) and time.monotonic() - t0 < 10:
+        time.sleep(0.05)
+    assert not any(p.is_alive() for p in procs)
+
+
+def test_bad_backend_arguments():
+    with pytest.raises(ValueError, match="backend must be one of process, ray"):
+        make_backend("dask", 2)
+    with pytest.raises(ValueError, match="--address joins a Ray cluster"):
+        make_backend("process", 2, address="127.0.0.1:6379")
+    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+        make_backend("process", 0)
+
+
+def _listening_addresses(pids):
+    import psutil
+    out = {}
+    for pid in pids:
+        try:
+            conns = psutil.Process(pid).net_connections(kind="inet")
+        except psutil.Error:
+            continue
+        for c in conns:
+            if c.status == psutil.CONN_LISTEN or not c.raddr:  # servers and unconnected UDP
+                out.setdefault(c.laddr.ip, []).append((pid, c.type.name, c.laddr.port))
+    return out
+
+
+def test_local_ray_gives_the_same_results_and_listens_on_loopback_only():
+    _ray_or_skip()
+    import psutil
+    with make_backend("ray", 2) as be:
+        got = dict(be.imap(math.factorial, TASKS))
+        with pytest.raises(TaskFailed) as info:
+            list(be.imap(math.sqrt, [-1.0]))
+        me = psutil.Process()
+        ray_pids = [p.pid for p in psutil.process_iter(["name", "cmdline"])
+                    if any(k in " ".join(p.info["cmdline"] or []) for k in ("gcs_server", "raylet", "ray::"))]
+        addrs = _listening_addresses(ray_pids + [me.pid])
+    assert got == EXPECTED
+    assert isinstance(info.value.error, ValueError)
+    assert ray_pids, "no Ray processes found"
+    assert addrs and set(addrs) <= {"127.0.0.1", "::1", "::ffff:127.0.0.1"}, addrs
+    import ray
+    assert not ray.is_initialized()  # the backend shut down the Ray it started
