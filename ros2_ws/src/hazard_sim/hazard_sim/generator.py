@@ -120,7 +120,7 @@ def reachable_4(passable: np.ndarray, sources) -> np.ndarray:
     h, w = passable.shape
     pas = bytearray(passable.astype(np.uint8).ravel().tobytes())
     seen = bytearray(h * w)
-    queue = deque()
+    queue: deque[int] = deque()  # flat indices
     for x, y in sources:
         i = int(y) * w + int(x)
         if pas[i] and not seen[i]:
@@ -184,10 +184,9 @@ def _benchmark_map(size: int, density: str, index: int) -> BenchmarkMap:
     si = rng.integers(0, POOL_SIZE, PAIRS_PER_MAP)
     gi = rng.integers(0, POOL_SIZE, PAIRS_PER_MAP)
     pairs = np.concatenate([start_pool[si], safe_pool[gi]], axis=1).astype(np.int16)
-    for arr in (start_pool, safe_pool, pairs):
-        arr.setflags(write=False)
-    for arr in (gmap.obstacles, gmap.safe, gmap.hazard):
-        arr.setflags(write=False)
+    for frozen in (start_pool, safe_pool, pairs, gmap.obstacles, gmap.safe, gmap.hazard):
+        if frozen is not None:
+            frozen.setflags(write=False)
     return BenchmarkMap(size, density, index, gmap, start_pool, safe_pool, pairs)
 
 

@@ -90,10 +90,12 @@ class Setting:
                 (self.kind is int and not float(value).is_integer()):
             want = "an integer" if self.kind is int else "a number"
             raise ValueError(f"{label} must be {want}{unit}, got {value!r}")
-        if not math.isfinite(value) or (self.low is not None and not self.low <= value <= self.high):
+        number = float(value)
+        if not math.isfinite(number) or (self.low is not None and self.high is not None
+                                         and not self.low <= number <= self.high):
             raise ValueError(f"{label} must be in [{_fmt(self.low)}, {_fmt(self.high)}]{unit}, "
                              f"got {value!r}")
-        return int(value) if self.kind is int else float(value)
+        return int(number) if self.kind is int else number
 
 
 def _fmt(v: float | None) -> str:

@@ -120,7 +120,7 @@ class ObservationStation:
         finite = fa[fa < NEVER]
         # the vector is constant between consecutive change ticks: cache one per interval
         self._changes = sorted(set((finite - self.forecast).tolist()) | set(finite.tolist()))
-        self._by_interval: dict[int, tuple[np.ndarray, bytes]] = {}
+        self._by_interval = {}
 
     def compute(self, t: int) -> np.ndarray:
         """The vector at tick ``t``, computed afresh (no cache)."""
