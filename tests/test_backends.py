@@ -82,8 +82,9 @@ def test_local_ray_gives_the_same_results_and_listens_on_loopback_only():
         with pytest.raises(TaskFailed) as info:
             list(be.imap(math.sqrt, [-1.0]))
         me = psutil.Process()
-        ray_pids = [p.pid for p in psutil.process_iter(["name", "cmdline"])
-                    if any(k in " ".join(p.info["cmdline"] or []) for k in ("gcs_server", "raylet", "ray::"))]
+        ray_pids = [p.pid for p in psutil.process_iter(["cmdline"])
+                    if any(k in " ".join(p.info["cmdline"] or [])
+                           for k in ("gcs_server", "raylet", "ray::"))]
         addrs = _listening_addresses(ray_pids + [me.pid])
     assert got == EXPECTED
     assert isinstance(info.value.error, ValueError)

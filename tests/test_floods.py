@@ -95,7 +95,8 @@ def test_random_pings_grow_like_a_up_to_max_radius():
     open_ = ~OPEN.safe
     ref = np.full(OPEN.shape, NEVER, np.int64)
     for cx, cy, b in pings:
-        ref = np.minimum(ref, reference.ping_arrival(OPEN.shape, (cx, cy), fc.speed, b, open_, cap=3))
+        ping = reference.ping_arrival(OPEN.shape, (cx, cy), fc.speed, b, open_, cap=3)
+        ref = np.minimum(ref, ping)
     assert len(pings) > 0
     assert np.array_equal(field, ref)
 

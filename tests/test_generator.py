@@ -14,7 +14,8 @@ def _all_connected(m):
     return np.array_equal(reachable_4(free, src), free)
 
 
-@given(size=st.integers(8, 48), height=st.integers(8, 48), density=st.sampled_from(sorted(DENSITIES)),
+@given(size=st.integers(8, 48), height=st.integers(8, 48),
+       density=st.sampled_from(sorted(DENSITIES)),
        seed=st.integers(0, 2**32 - 1))
 def test_generated_maps_are_solvable(size, height, density, seed):
     m = generate_map(size, height, density, seed=seed)
@@ -46,7 +47,8 @@ def test_blocks_not_salt_noise():
 
 def test_same_seed_same_map_and_different_seed_differs():
     assert generate_map(32, seed=5) == generate_map(32, seed=5)
-    assert not np.array_equal(generate_map(32, seed=5).obstacles, generate_map(32, seed=6).obstacles)
+    a, b = generate_map(32, seed=5), generate_map(32, seed=6)
+    assert not np.array_equal(a.obstacles, b.obstacles)
 
 
 @pytest.mark.parametrize("kwargs, match", [

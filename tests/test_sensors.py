@@ -10,11 +10,13 @@ import reference
 
 @given(seed=st.integers(0, 10**6), kind=st.sampled_from("ABCDE"), window=st.integers(1, 10),
        sonar_range=st.integers(1, 12), regions=st.integers(1, 6), forecast=st.integers(0, 20),
-       size=st.integers(8, 30), ticks=st.integers(0, 40), density=st.sampled_from(["sparse", "dense"]))
+       size=st.integers(8, 30), ticks=st.integers(0, 40),
+       density=st.sampled_from(["sparse", "dense"]))
 def test_sensors_match_naive_reference(seed, kind, window, sonar_range, regions, forecast, size,
                                        ticks, density):
     m = generate_map(size, density=density, seed=seed)
-    sensors = SensorConfig(window=window, sonar_range=sonar_range, regions=regions, forecast=forecast)
+    sensors = SensorConfig(window=window, sonar_range=sonar_range, regions=regions,
+                           forecast=forecast)
     w = HazardWorld(m, FloodConfig(kind), sensors, max_steps=200)
     rng = np.random.default_rng(seed)
     w.reset(rng)
@@ -23,9 +25,11 @@ def test_sensors_match_naive_reference(seed, kind, window, sonar_range, regions,
             break
         w.step(int(rng.integers(8)))
         hazard_now = w.arrival <= w.tick
-        assert np.array_equal(w.proximity(), reference.proximity(m.obstacles, hazard_now, w.agent, window))
+        ref = reference.proximity(m.obstacles, hazard_now, w.agent, window)
+        assert np.array_equal(w.proximity(), ref)
         assert np.array_equal(w.sonar(), reference.sonar(m.obstacles, w.agent, sonar_range))
-        assert np.array_equal(w.station_vector(), reference.station(w.arrival, w.tick, regions, forecast))
+        ref = reference.station(w.arrival, w.tick, regions, forecast)
+        assert np.array_equal(w.station_vector(), ref)
         key = w.key()
         assert len(key) == sensors.key_size
         assert key == observation_key(w.proximity().ravel().tolist(), w.sonar().tolist(),

@@ -70,8 +70,8 @@ class FloodConfig:
 
     def __post_init__(self) -> None:
         # ranges, units and choices: hazard_sim.scenario (one declaration per setting)
-        kind = check("flood_type", str(self.kind).upper() if isinstance(self.kind, str) else self.kind,
-                     "flood type")
+        kind = self.kind.upper() if isinstance(self.kind, str) else self.kind
+        kind = check("flood_type", kind, "flood type")
         object.__setattr__(self, "kind", kind)
         speed = DEFAULT_SPEED[kind] if self.speed is None else self.speed
         speed = check("flood_speed", speed, "flood speed")
@@ -117,7 +117,8 @@ class FloodConfig:
             dist = _edge_distance(self.edge, h, w)
             if self.spread == "geodesic":
                 src = dist == 0
-                dist = _geodesic(open_, [(int(x), int(y), 0.0) for y, x in np.argwhere(src & open_)])
+                seeds = [(int(x), int(y), 0.0) for y, x in np.argwhere(src & open_)]
+                dist = _geodesic(open_, seeds)
             t = self.onset + np.floor(dist / self.speed + _EPS) + 1
         else:
             pings = self.pings(gmap, rng, horizon, cache)
@@ -134,7 +135,8 @@ class FloodConfig:
             for (cx, cy, born) in pings:
                 # work inside the ping's bounding box (the whole map when unbounded)
                 r = int(math.ceil(cap)) + 1 if math.isfinite(cap) else max(h, w)
-                y0, y1, x0, x1 = max(0, cy - r), min(h, cy + r + 1), max(0, cx - r), min(w, cx + r + 1)
+                y0, y1 = max(0, cy - r), min(h, cy + r + 1)
+                x0, x1 = max(0, cx - r), min(w, cx + r + 1)
                 if self.spread == "geodesic":
                     d = _geodesic(open_, _seed_cells(open_, cx, cy), limit=cap)[y0:y1, x0:x1]
                 else:
@@ -166,7 +168,8 @@ class FloodConfig:
         for cx, cy, born in pings:
             y0, y1, x0, x1 = max(0, cy - r), min(h, cy + r + 1), max(0, cx - r), min(w, cx + r + 1)
             box = t[y0:y1, x0:x1]
-            np.minimum(box, stencil[y0 - cy + r:y1 - cy + r, x0 - cx + r:x1 - cx + r] + born, out=box)
+            part = stencil[y0 - cy + r:y1 - cy + r, x0 - cx + r:x1 - cx + r]
+            np.minimum(box, part + born, out=box)
         t[t >= big] = NEVER
         t[cache["closed"]] = NEVER
         t[gmap.hazard] = 0

@@ -129,7 +129,8 @@ def reachable_4(passable: np.ndarray, sources) -> np.ndarray:
     while queue:
         i = queue.popleft()
         x = i % w
-        for j, ok in ((i - w, i >= w), (i + w, i < (h - 1) * w), (i - 1, x > 0), (i + 1, x < w - 1)):
+        for j, ok in ((i - w, i >= w), (i + w, i < (h - 1) * w),
+                      (i - 1, x > 0), (i + 1, x < w - 1)):
             if ok and pas[j] and not seen[j]:
                 seen[j] = 1
                 queue.append(j)
@@ -158,7 +159,8 @@ class BenchmarkMap:
 
 
 def _benchmark_seed(size: int, density: str, index: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence([BENCHMARK_ENTROPY, size, sorted(DENSITIES).index(density), index])
+    return np.random.SeedSequence([BENCHMARK_ENTROPY, size, sorted(DENSITIES).index(density),
+                                   index])
 
 
 def benchmark_map(size: int, density: str, index: int) -> BenchmarkMap:

@@ -47,8 +47,11 @@ def move_table(closed: np.ndarray) -> np.ndarray:
     return out
 
 
+Neighbours = tuple[tuple[tuple[int, int], ...], ...]  # per flat index: (target index, action)
+
+
 @lru_cache(maxsize=8)
-def _neighbours_cached(shape: tuple[int, int], packed: bytes) -> tuple[tuple[tuple[int, int], ...], ...]:
+def _neighbours_cached(shape: tuple[int, int], packed: bytes) -> Neighbours:
     h, w = shape
     closed = np.unpackbits(np.frombuffer(packed, np.uint8), count=h * w).reshape(h, w).astype(bool)
     table = move_table(closed).reshape(h * w, N_ACTIONS).tolist()
@@ -57,7 +60,7 @@ def _neighbours_cached(shape: tuple[int, int], packed: bytes) -> tuple[tuple[tup
                  for i, row in enumerate(table))
 
 
-def neighbours(closed: np.ndarray) -> tuple[tuple[tuple[int, int], ...], ...]:
+def neighbours(closed: np.ndarray) -> Neighbours:
     """Per flat cell index, the allowed moves as ``(target index, action)``; cached for the
     last few ``closed`` masks (maps do not change within an episode)."""
     closed = np.asarray(closed, bool)

@@ -97,7 +97,8 @@ def save_gif(frames: Sequence[np.ndarray] | Iterable[np.ndarray], path: str | os
     frames = [np.asarray(f, np.uint8) for f in frames]
     if not frames:
         raise ValueError("save_gif needs at least one frame")
-    ims = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for f in frames]
+    ims = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32)
+           for f in frames]
     ms = max(20, int(round(1000 / fps)))
     durations = [ms] * len(ims)
     durations[-1] = max(ms, int(hold_last * 1000))
