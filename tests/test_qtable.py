@@ -119,3 +119,105 @@ def test_save_is_atomic(tmp_path):
     path = save_learner(trained(), tmp_path / "q.npz", OBS)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["q.npz"]
     assert zipfile.is_zipfile(path)
+
+
+# --- issue 9: every malformed file is a QTableError naming the problem --------------------------
+def _arrays(path):
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _variable_length_file(tmp_path):
+    """A file whose states are stored as key_data + key_offsets."""
+    lr = trained(QLearner, keys=[b"a", b"bcd", b"", b"xyzw"])
+    return save_learner(lr, tmp_path / "var.npz")
+
+
+def _int_file(tmp_path):
+    return save_learner(trained(QLearner, keys=[0, 5, 17, 99], alpha_visits=0.5),
+                        tmp_path / "int.npz")
+
+
+@pytest.mark.parametrize("case, match", [
+    # six files that crashed the loader with a raw traceback
+    ("observation_list", "'observation' must be a JSON object, got list"),
+    ("q0_strings", r"'q0' must hold float64 values, got <U"),
+    ("visits_short", r"'visits0' has shape \(3, 8\), expected \(4, 8\)"),
+    ("offsets_empty", r"'key_offsets' must hold n \+ 1 offsets"),
+    ("int_keys_2d", r"'int_keys' has shape \(2, 2\), expected \(n,\)"),
+    ("n_actions_huge", r"bad n_actions 1000000000 \(an int in \[1, 1024\]\)"),
+    # four files that loaded although they are wrong
+    ("q0_complex", "'q0' must hold float64 values, got complex128"),
+    ("q0_int", "'q0' must hold float64 values, got int64"),
+    ("keys_wrong_length", r"'keys' has shape \(30, 71\), expected \(n, 72\)"),
+    ("keys_duplicate", r"29 duplicate state\(s\)"),
+])
+def test_malformed_files_are_refused_with_a_clear_error(tmp_path, case, match):
+    path = save_learner(trained(alpha_visits=0.5), tmp_path / "q.npz", OBS)
+    a = _arrays(path)
+    out = tmp_path / f"{case}.npz"
+    if case == "observation_list":
+        _rewrite(path, out, meta={"observation": [8, 2]})
+    elif case == "q0_strings":
+        _rewrite(path, out, q0=a["q0"].astype(str))
+    elif case == "visits_short":
+        p = _int_file(tmp_path)
+        _rewrite(p, out, visits0=_arrays(p)["visits0"][:3])
+    elif case == "offsets_empty":
+        _rewrite(_variable_length_file(tmp_path), out, key_offsets=np.zeros(0, np.int64))
+    elif case == "int_keys_2d":
+        _rewrite(_int_file(tmp_path), out, int_keys=np.array([[0, 5], [17, 99]], np.int64))
+    elif case == "n_actions_huge":
+        _rewrite(path, out, meta={"n_actions": 10**9})
+    elif case == "q0_complex":
+        _rewrite(path, out, q0=a["q0"] + 0j)
+    elif case == "q0_int":
+        _rewrite(path, out, q0=a["q0"].astype(np.int64))
+    elif case == "keys_wrong_length":
+        _rewrite(path, out, keys=a["keys"][:, :71])
+    elif case == "keys_duplicate":
+        _rewrite(path, out, keys=np.repeat(a["keys"][:1], len(a["keys"]), axis=0))
+    with pytest.raises(QTableError, match=match) as err:
+        load_learner(out)
+    assert str(out) in str(err.value)
+
+
+def test_more_malformed_files(tmp_path):
+    path = save_learner(trained(), tmp_path / "q.npz", OBS)
+    a = _arrays(path)
+    cases = {
+        "meta_not_object": ({"meta": np.frombuffer(b"[1, 2]", np.uint8)}, "not a JSON object"),
+        "meta_deep": ({"meta": np.frombuffer(b"[" * 100000 + b"]" * 100000, np.uint8)},
+                      "corrupt Q-table metadata"),
+        "in_int": ({"in0": a["in0"].astype(np.int64)}, "'in0' must hold bool values"),
+        "config_list": ({"meta": {"config": [1]}}, "'config' must be a JSON object"),
+        "state_bad_rng": ({"meta": {"state": {**json.loads(bytes(a["meta"]))["state"],
+                                              "rng": [3, [2**40] * 625, None]}}},
+                          "bad learner state"),
+        "eps_string": ({"meta": {"state": {**json.loads(bytes(a["meta"]))["state"],
+                                           "epsilon": "0.5"}}}, "epsilon must be a number"),
+        "n_actions_bool": ({"meta": {"n_actions": True}}, "bad n_actions True"),
+        "window_bad": ({"meta": {"observation": {**OBS, "window": 0}}},
+                       r"observation window must be in \[1, 64\]"),
+        "training_list": ({"meta": {"training": [1]}}, "'training' must be a JSON object"),
+        "n_states_wrong": ({"meta": {"n_states": 3}}, "metadata says 3 states"),
+    }
+    for name, (changes, match) in cases.items():
+        out = tmp_path / f"{name}.npz"
+        if "meta" in changes and isinstance(changes["meta"], np.ndarray):
+            arrays = {**a, **changes}
+            np.savez(out, **arrays)
+        else:
+            _rewrite(path, out, **changes)
+        with pytest.raises(QTableError, match=match):
+            load_learner(out)
+    # a bare .npy, a folder, and a file that is a zip of something else
+    np.save(tmp_path / "bare.npy", np.arange(3))
+    with pytest.raises(QTableError, match="not an .npz archive"):
+        load_learner(tmp_path / "bare.npy")
+    with pytest.raises(QTableError, match="is a folder"):
+        load_learner(tmp_path)
+    with zipfile.ZipFile(tmp_path / "zip.npz", "w") as zf:
+        zf.writestr("meta", b"{}")
+    with pytest.raises(QTableError, match="'meta' is not a NumPy array"):
+        load_learner(tmp_path / "zip.npz")

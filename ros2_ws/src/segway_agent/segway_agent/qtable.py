@@ -31,11 +31,13 @@ import json
 import math
 import os
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
 from hazard_sim.fileio import atomic_write_bytes
+from hazard_sim.scenario import check as scenario_check
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import N_ACTIONS
 
@@ -112,38 +114,145 @@ def read_meta(path: str | os.PathLike) -> dict:
         return _meta(z, path)
 
 
+# Sizes are bounded before anything is allocated (from the members' .npy headers).
+MAX_ACTIONS = 1024          # n_actions of a file (the hazard world has 8)
+MAX_STATES = 50_000_000     # states of a file (a 128x128 run under flood E has about 1e6)
+MAX_KEY_BYTES = 1 << 16     # length of one bytes state (the hazard key is at most 8196)
+MAX_META_BYTES = 64 << 20   # the JSON metadata
+_SENSOR_FIELDS = ("window", "sonar_range", "regions", "forecast")
+
+
 def _open(path):
+    """The open ``NpzFile`` (use it in ``with``), or ``QTableError`` naming the file."""
     path = Path(path)
-    if not path.exists():
-        raise QTableError(f"{path}: no such Q-table file")
     try:
-        return np.load(path, allow_pickle=False)
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except FileNotFoundError:
+        raise QTableError(f"{path}: no such Q-table file") from None
+    except IsADirectoryError:
+        raise QTableError(f"{path}: is a folder, not a Q-table file") from None
+    except PermissionError:
+        raise QTableError(f"{path}: permission denied (cannot read the Q-table file)") from None
+    except OSError as exc:
+        raise QTableError(f"{path}: cannot read the Q-table file ({exc.strerror or exc})") from None
+    if head != b"PK\x03\x04" and head != b"PK\x05\x06":
+        raise QTableError(f"{path}: not a Q-table file (not an .npz archive)")
+    try:
+        z = np.load(path, allow_pickle=False)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError,
+            NotImplementedError, zlib.error) as exc:
         raise QTableError(f"{path}: not a Q-table file (corrupt or not an .npz archive: {exc})") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):  # pragma: no cover - the magic check above
+        raise QTableError(f"{path}: not a Q-table file (not an .npz archive)")
+    return z
+
+
+def _header(z, name: str, path) -> tuple[tuple, np.dtype]:
+    """``(shape, dtype)`` of member ``name`` from its .npy header, without loading it."""
+    entry = f"{name}.npy"
+    if entry not in z.zip.namelist():
+        raise QTableError(f"{path}: member {name!r} is not a NumPy array")
+    fmt = np.lib.format
+    with z.zip.open(entry) as fh:
+        version = fmt.read_magic(fh)
+        if version == (1, 0):
+            shape, _, dtype = fmt.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, _, dtype = fmt.read_array_header_2_0(fh)
+        else:
+            raise QTableError(f"{path}: member {name!r}: unsupported .npy version {version}")
+    return shape, dtype
+
+
+def _array(z, name: str, path, kind: str, shape: tuple) -> np.ndarray:
+    """Member ``name``, checked before loading: dtype kind (``f`` float64, ``i`` int64, ``u``
+    uint8, ``b`` bool; real only) and ``shape`` (``-1`` = any length, but bounded)."""
+    if name not in z.files:
+        raise QTableError(f"{path}: Q-table file lacks member {name!r}")
+    got_shape, dtype = _header(z, name, path)
+    want = {"f": "float64", "i": "int64", "u": "uint8", "b": "bool"}[kind]
+    size = {"f": 8, "i": 8, "u": 1, "b": 1}[kind]
+    if dtype.kind != kind or dtype.itemsize != size or dtype.hasobject or dtype.fields:
+        raise QTableError(f"{path}: {name!r} must hold {want} values, got {dtype}")
+    if len(got_shape) != len(shape) or any(w not in (-1, g) for w, g in zip(shape, got_shape)):
+        want_shape = "(" + ", ".join("n" if w == -1 else str(w) for w in shape) + \
+            ("," if len(shape) == 1 else "") + ")"
+        raise QTableError(f"{path}: {name!r} has shape {tuple(got_shape)}, expected {want_shape}")
+    n = math.prod(got_shape)
+    if n > MAX_STATES * max(MAX_ACTIONS, 8):
+        raise QTableError(f"{path}: {name!r} is too large ({n} values)")
+    arr = z[name]
+    if arr.dtype.byteorder not in ("=", "|", "<" if np.little_endian else ">"):
+        arr = arr.astype(arr.dtype.newbyteorder("="))
+    return arr
 
 
 def _meta(z, path) -> dict:
+    if "meta" not in z.files:
+        raise QTableError(f"{path}: not a Q-table file (no 'meta' member)")
+    shape, dtype = _header(z, "meta", path)
+    if dtype != np.uint8 or len(shape) != 1 or shape[0] > MAX_META_BYTES:
+        raise QTableError(f"{path}: corrupt Q-table metadata (not UTF-8 JSON bytes)")
     try:
-        if "meta" not in z.files:
-            raise QTableError(f"{path}: not a Q-table file (no 'meta' member)")
         meta = json.loads(bytes(z["meta"]).decode("utf-8"))
-    except (ValueError, UnicodeDecodeError, zipfile.BadZipFile) as exc:
-        if isinstance(exc, QTableError):
-            raise
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise QTableError(f"{path}: corrupt Q-table metadata ({exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+    if not isinstance(meta, dict):
+        raise QTableError(f"{path}: corrupt Q-table metadata (not a JSON object)")
+    if meta.get("format") != FORMAT:
         raise QTableError(f"{path}: not a Q-table file (format {meta.get('format')!r} "
-                          f"if any, expected {FORMAT!r})" if isinstance(meta, dict) else
-                          f"{path}: corrupt Q-table metadata")
+                          f"if any, expected {FORMAT!r})")
     if meta.get("version") != VERSION:
         raise QTableError(f"{path}: Q-table format version {meta.get('version')!r} is not "
                           f"supported (this program reads version {VERSION})")
     for k in ("learner", "n_actions", "key_kind", "config", "state", "observation"):
         if k not in meta:
             raise QTableError(f"{path}: Q-table metadata lacks {k!r}")
-    if meta["learner"] not in LEARNERS:
+    if not isinstance(meta["learner"], str) or meta["learner"] not in LEARNERS:
         raise QTableError(f"{path}: unknown learner {meta['learner']!r}")
+    n = meta["n_actions"]
+    if not _is_int(n) or not 1 <= n <= MAX_ACTIONS:
+        raise QTableError(f"{path}: bad n_actions {n!r} (an int in [1, {MAX_ACTIONS}])")
+    if meta["key_kind"] not in ("bytes", "int"):
+        raise QTableError(f"{path}: bad key_kind {meta['key_kind']!r} (bytes or int)")
+    for k in ("config", "state", "observation"):
+        if not isinstance(meta[k], dict):
+            raise QTableError(f"{path}: Q-table metadata {k!r} must be a JSON object, "
+                              f"got {type(meta[k]).__name__}")
+    training = meta.setdefault("training", {})
+    if not isinstance(training, dict) or not isinstance(training.get("config", {}), dict) or \
+            not isinstance(training.get("config", {}).get("scenario", {}), dict):
+        raise QTableError(f"{path}: Q-table metadata 'training' must be a JSON object "
+                          f"(with a 'config' object)")
+    obs = meta["observation"]
+    if "n_actions" in obs and obs["n_actions"] != n:
+        raise QTableError(f"{path}: observation n_actions {obs['n_actions']!r} differs from "
+                          f"the tables' {n!r}")
+    for k in _SENSOR_FIELDS:
+        if k in obs:
+            try:
+                scenario_check(k, obs[k], f"observation {k}")
+            except ValueError as exc:
+                raise QTableError(f"{path}: {exc}") from None
+    if obs.get("encoding", OBSERVATION_ENCODING) != OBSERVATION_ENCODING:
+        raise QTableError(f"{path}: unknown observation encoding {obs['encoding']!r} "
+                          f"(this program reads {OBSERVATION_ENCODING!r})")
+    if "encoding" in obs and meta["key_kind"] != "bytes":
+        raise QTableError(f"{path}: observation keys ({OBSERVATION_ENCODING}) must be bytes, "
+                          f"the file says {meta['key_kind']!r}")
     return meta
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _key_size(obs: dict) -> int | None:
+    """Bytes per observation key (``SensorConfig.key_size``) if the file's observation says."""
+    if "encoding" not in obs or "window" not in obs or "regions" not in obs:
+        return None
+    return obs["window"] ** 2 + 4 + obs["regions"] ** 2
 
 
 def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
@@ -155,74 +264,118 @@ def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
         raise QTableError(f"{path}: observation configuration does not match ({'; '.join(diffs)})")
 
 
+def _states(z, meta: dict, path) -> list:
+    """The file's states, validated: dtype, shape, length against the observation's key size,
+    no duplicates, at most ``MAX_STATES``."""
+    if meta["key_kind"] == "int":
+        keys = _array(z, "int_keys", path, "i", (-1,))
+        if len(keys) > MAX_STATES:
+            raise QTableError(f"{path}: {len(keys)} states, more than {MAX_STATES}")
+        states = keys.tolist()
+    elif "keys" in z.files:
+        L = _key_size(meta["observation"])
+        shape, _ = _header(z, "keys", path)
+        if len(shape) == 2 and (shape[0] > MAX_STATES or shape[1] > MAX_KEY_BYTES):
+            raise QTableError(f"{path}: 'keys' is too large, shape {shape}")
+        keys = _array(z, "keys", path, "u", (-1, -1 if L is None else L))
+        states = [bytes(row) for row in keys] if keys.shape[1] else [b""] * len(keys)
+    else:
+        off = _array(z, "key_offsets", path, "i", (-1,))
+        if len(off) < 1 or len(off) - 1 > MAX_STATES:
+            raise QTableError(f"{path}: 'key_offsets' must hold n + 1 offsets (n <= {MAX_STATES}), "
+                              f"got {len(off)}")
+        data = _array(z, "key_data", path, "u", (-1,))
+        d = np.diff(off)
+        if off[0] != 0 or off[-1] != len(data) or (d < 0).any() or (d > MAX_KEY_BYTES).any():
+            raise QTableError(f"{path}: inconsistent key offsets (they must rise from 0 to the "
+                              f"length of 'key_data', {len(data)})")
+        L = _key_size(meta["observation"])
+        if L is not None and (d != L).any():
+            raise QTableError(f"{path}: states must be {L} bytes long for this observation "
+                              f"(window, sonar, station), got lengths {sorted(set(d.tolist()))[:5]}")
+        raw = data.tobytes()
+        bounds = off.tolist()
+        states = [raw[bounds[i]:bounds[i + 1]] for i in range(len(bounds) - 1)]
+    if len(set(states)) != len(states):
+        raise QTableError(f"{path}: {len(states) - len(set(states))} duplicate state(s)")
+    if "n_states" in meta and meta["n_states"] != len(states):
+        raise QTableError(f"{path}: metadata says {meta['n_states']!r} states, the file holds "
+                          f"{len(states)}")
+    return states
+
+
 def load_learner(path: str | os.PathLike, expect_observation: dict | None = None,
                  expect_learner: str | None = None) -> tuple[TabularLearner, dict]:
     """Load a learner saved by :func:`save_learner`; returns ``(learner, meta)``.
 
     ``expect_observation`` (e.g. the sensor configuration) must match the file's, field by field.
+    Every way a file can be wrong (not an archive, corrupt, a member of the wrong dtype or
+    shape, states of the wrong length or repeated, sizes out of bounds, bad metadata) is a
+    :class:`QTableError` naming the file; nothing in it is executed (``allow_pickle=False``).
     """
     with _open(path) as z:
-        meta = _meta(z, path)
-        if expect_learner is not None and meta["learner"] != expect_learner:
-            raise QTableError(f"{path}: holds a {meta['learner']!r} learner, expected {expect_learner!r}")
-        if expect_observation is not None:
-            check_observation(meta, expect_observation, path)
         try:
-            config = LearnerConfig.from_dict(meta["config"])
-        except (TypeError, ValueError) as exc:
-            raise QTableError(f"{path}: bad learner configuration ({exc})") from None
-        n_actions = meta["n_actions"]
-        if not isinstance(n_actions, int) or n_actions < 1:
-            raise QTableError(f"{path}: bad n_actions {n_actions!r}")
-        learner = LEARNERS[meta["learner"]](n_actions, config, seed=0)
-        try:
-            if meta["key_kind"] == "int":
-                states = [int(v) for v in z["int_keys"]]
-            elif "keys" in z.files:
-                keys = z["keys"]
-                if keys.dtype != np.uint8 or keys.ndim != 2:
-                    raise QTableError(f"{path}: 'keys' must be uint8 (N, L), got {keys.dtype} {keys.shape}")
-                states = [bytes(row) for row in keys]
-            else:
-                data, off = z["key_data"], z["key_offsets"]
-                if off.ndim != 1 or off[0] != 0 or off[-1] != len(data) or (np.diff(off) < 0).any():
-                    raise QTableError(f"{path}: inconsistent key offsets")
-                raw = data.tobytes()
-                states = [raw[off[i]:off[i + 1]] for i in range(len(off) - 1)]
-            for t in range(learner.n_tables):
-                q = z[f"q{t}"]
-                if q.shape != (len(states), n_actions):
-                    raise QTableError(f"{path}: table q{t} has shape {q.shape}, expected "
-                                      f"{(len(states), n_actions)}")
-                if not np.isfinite(q).all():
-                    raise QTableError(f"{path}: table q{t} holds non-finite values")
-                present = z[f"in{t}"]
-                if present.shape != (len(states),) or present.dtype != bool:
-                    raise QTableError(f"{path}: in{t} must be bool ({len(states)},)")
-                keep = np.flatnonzero(present).tolist()
-                rows = q.tolist()
-                learner.tables[t] = {states[i]: rows[i] for i in keep}
-                if f"visits{t}" in z.files:
-                    vis = z[f"visits{t}"].tolist()
-                    learner.visits[t] = {states[i]: vis[i] for i in keep}
+            return _load(z, path, expect_observation, expect_learner)
         except KeyError as exc:
             raise QTableError(f"{path}: Q-table file lacks member {exc}") from None
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+        except MemoryError:
+            raise QTableError(f"{path}: too large to load into memory") from None
+        except (zipfile.BadZipFile, ValueError, OSError, EOFError, NotImplementedError,
+                zlib.error) as exc:
             if isinstance(exc, QTableError):
                 raise
             raise QTableError(f"{path}: corrupt Q-table data ({exc})") from None
+
+
+def _load(z, path, expect_observation, expect_learner):
+    meta = _meta(z, path)
+    if expect_learner is not None and meta["learner"] != expect_learner:
+        raise QTableError(f"{path}: holds a {meta['learner']!r} learner, expected {expect_learner!r}")
+    if expect_observation is not None:
+        check_observation(meta, expect_observation, path)
+    try:
+        config = LearnerConfig.from_dict(meta["config"])
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise QTableError(f"{path}: bad learner configuration ({exc})") from None
+    n_actions = meta["n_actions"]
+    learner = LEARNERS[meta["learner"]](n_actions, config, seed=0)
+    states = _states(z, meta, path)
+    N = len(states)
+    for t in range(learner.n_tables):
+        q = _array(z, f"q{t}", path, "f", (N, n_actions))
+        if not np.isfinite(q).all():
+            raise QTableError(f"{path}: table q{t} holds non-finite values")
+        present = _array(z, f"in{t}", path, "b", (N,))
+        keep = np.flatnonzero(present).tolist()
+        rows = q.tolist()
+        learner.tables[t] = {states[i]: rows[i] for i in keep}
+        if config.alpha_visits or f"visits{t}" in z.files:
+            vis = _array(z, f"visits{t}", path, "i", (N, n_actions))
+            if (vis < 0).any():
+                raise QTableError(f"{path}: visits{t} holds negative counts")
+            vis = vis.tolist()
+            learner.visits[t] = {states[i]: vis[i] for i in keep}
     st = meta["state"]
     try:
-        learner.epsilon = float(st["epsilon"])
-        learner.decays = int(st["decays"])
-        learner.episodes = int(st["episodes"])
-        learner.updates = int(st["updates"])
-        if hasattr(learner, "_next_table"):
-            learner._next_table = int(st.get("next_table", 0))
+        for k in ("decays", "episodes", "updates"):
+            if not _is_int(st[k]) or st[k] < 0:
+                raise ValueError(f"{k} must be an int >= 0, got {st[k]!r}")
+        eps = st["epsilon"]
+        if isinstance(eps, bool) or not isinstance(eps, (int, float)) or \
+                not (math.isfinite(eps) and 0.0 <= eps <= 1.0):
+            raise ValueError(f"epsilon must be a number in [0, 1], got {eps!r}")
+        nxt = st.get("next_table", 0)
+        if nxt not in (0, 1) or isinstance(nxt, bool):
+            raise ValueError(f"next_table must be 0 or 1, got {nxt!r}")
         v, internal, gauss = st["rng"]
-        learner.rng.setstate((int(v), tuple(int(x) for x in internal), gauss))
-    except (KeyError, TypeError, ValueError) as exc:
+        if not (_is_int(v) and isinstance(internal, list) and all(_is_int(x) for x in internal)
+                and (gauss is None or isinstance(gauss, float))):
+            raise ValueError("rng must be [version, [ints], gauss]")
+        learner.rng.setstate((v, tuple(internal), gauss))
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise QTableError(f"{path}: bad learner state in metadata ({exc})") from None
-    if not (0.0 <= learner.epsilon <= 1.0 and math.isfinite(learner.epsilon)):
-        raise QTableError(f"{path}: epsilon {learner.epsilon!r} out of [0, 1]")
+    learner.epsilon = float(eps)
+    learner.decays, learner.episodes, learner.updates = st["decays"], st["episodes"], st["updates"]
+    if hasattr(learner, "_next_table"):
+        learner._next_table = nxt
     return learner, meta
