@@ -6,6 +6,7 @@ from gymnasium.utils.env_checker import check_env
 import hazard_sim  # noqa: F401  (registers the ids)
 from hazard_sim.env import HazardRelocationEnv
 from hazard_sim.generator import benchmark_map
+from hazard_sim.grid import GridMap
 
 
 @pytest.mark.parametrize("flood", list("ABCDE"))
@@ -55,7 +56,7 @@ def test_benchmark_pairs_and_options():
     assert info["agent"] in pairs
     with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['pair'\]"):
         env.reset(options={"pair": 1})
-    with pytest.raises(ValueError, match="pair_index must be in"):
+    with pytest.raises(ValueError, match=r"pair_index must be an int in \[0, 99\]"):
         env.reset(options={"pair_index": 100})
 
 
@@ -89,7 +90,9 @@ def test_render_modes():
     (dict(flood_params={"spede": 1}), "unknown flood parameter"),
     (dict(render_mode="human"), "render_mode must be one of"),
     (dict(pairs="all"), "pairs must be one of"),
-    (dict(map_index=10), "map_index must be in"),
+    (dict(map_index=10), r"map_index must be an int in \[0, 9\]"),
+    (dict(map_index=2.7), r"map_index must be an int in \[0, 9\], got 2.7"),
+    (dict(map_index=True), r"map_index must be an int in \[0, 9\], got True"),
     (dict(sensors={"window": 0}), "window"),
 ])
 def test_bad_env_arguments(kwargs, match):
@@ -103,3 +106,29 @@ def test_bad_action():
     with pytest.raises(ValueError, match="action must be an int in"):
         env.step(8)
     env.step(np.int64(3))  # numpy ints are fine
+
+
+def test_env_refuses_bool_actions_fractional_cells_and_indices():
+    env = HazardRelocationEnv(size=32)
+    env.reset(seed=0)
+    for bad in (True, False, np.bool_(True), 2.0, 8, -1):
+        with pytest.raises(ValueError, match="action must be an int in"):
+            env.step(bad)
+    with pytest.raises(ValueError, match=r"map_index must be an int in \[0, 9\], got 2.7"):
+        env.reset(options={"map_index": 2.7})
+    with pytest.raises(ValueError, match=r"pair_index must be an int in \[0, 99\], got 1.5"):
+        env.reset(options={"map_index": 0, "pair_index": 1.5})
+    with pytest.raises(ValueError, match=r"start must be an \(x, y\) pair of ints, got \(30.5, 5\)"):
+        env.reset(options={"start": (30.5, 5), "goal": (0, 5)})
+
+
+def test_env_refuses_unplayable_map_with_file_and_reason(tmp_path):
+    p = tmp_path / "walled.map"
+    p.write_text("S@...\nS@...\nS@..R\n")
+    with pytest.raises(ValueError, match=f"{p}: the safe zone cannot be reached from the start"):
+        HazardRelocationEnv(map=str(p))
+    p.write_text("SS\nSS\n")
+    with pytest.raises(ValueError, match="no open start cell"):
+        HazardRelocationEnv(map=p)
+    with pytest.raises(ValueError, match="no open start cell"):
+        HazardRelocationEnv(map=GridMap.from_text("SS\nSS\n"))

@@ -103,3 +103,81 @@ def test_constructor_validation():
         GridMap(obst, safe)
     with pytest.raises(ValueError, match="shape"):
         GridMap(np.zeros((3, 3), bool), np.ones((2, 3), bool))
+
+
+# --- issue 9: maps that cannot be played, size limit, BOM, OS errors -----------------------------
+from hazard_sim.grid import MAX_SIDE, check_playable, load_playable  # noqa: E402
+
+
+@pytest.mark.parametrize("text, words", [
+    ("SS\nSS\n", "no open start cell"),
+    ("S@@\nS@#\n", "no open start cell"),
+    ("S@..\nS@..\n", "cannot be reached from any start cell"),
+    ("S#..\n##..\n", "cannot be reached from any start cell"),     # initial water in between
+    ("S@R.\nS@..\n", "cannot be reached from the start 'R' at (2, 0)"),
+    ("S.@.\n.@..\n", "cannot be reached from any start cell"),    # a diagonal squeeze is no path
+])
+def test_unplayable_maps_name_file_and_reason(tmp_path, text, words):
+    p = tmp_path / "bad.map"
+    p.write_text(text)
+    GridMap.load(p)  # the format itself is fine
+    with pytest.raises(MapFormatError, match=f"^{p}: .*{words}".replace("(", r"\(").replace(")", r"\)")):
+        load_playable(p)
+
+
+def test_playable_maps_pass():
+    for text in ("S.\nS.\n", "S@.\nS..\n", "S.@R\nS...\n", SMALL):
+        check_playable(GridMap.from_text(text))
+    from hazard_sim.generator import benchmark_map
+    for i in range(10):
+        check_playable(benchmark_map(32, "dense", i).map)
+
+
+def test_size_limit_is_checked_before_allocating(tmp_path):
+    wide = tmp_path / "wide.map"
+    wide.write_text("S" + "." * MAX_SIDE + "\n" + "S" * (MAX_SIDE + 1) + "\n")
+    with pytest.raises(MapFormatError, match=f"{wide}: line 1: row has 4097 columns; a map is "
+                                             f"at most 4096 x 4096 cells"):
+        GridMap.load(wide)
+    tall = tmp_path / "tall.map"
+    tall.write_text("S.\n" * (MAX_SIDE + 1))
+    with pytest.raises(MapFormatError, match="line 4097: more than 4096 rows"):
+        GridMap.load(tall)
+    huge = tmp_path / "huge.map"
+    with open(huge, "wb") as fh:  # 65 MiB of comment: refused by size, unread
+        fh.truncate(65 * 2**20)
+    with pytest.raises(MapFormatError, match="larger than 64 MiB"):
+        GridMap.load(huge)
+
+
+def test_utf8_bom_is_accepted(tmp_path):
+    p = tmp_path / "bom.map"
+    p.write_bytes(b"\xef\xbb\xbf" + SMALL.encode())
+    assert GridMap.load(p) == GridMap.from_text(SMALL)
+    p.write_bytes(b"\xef\xbb\xbfS.\nS.\n")  # BOM right before a row
+    assert GridMap.load(p).shape == (2, 2)
+
+
+def test_os_errors_on_load_are_map_errors_naming_the_path(tmp_path, monkeypatch):
+    with pytest.raises(MapFormatError, match=f"{tmp_path}: is a folder, not a map file"):
+        GridMap.load(tmp_path)
+    with pytest.raises(MapFormatError, match="no such map file"):
+        GridMap.load(tmp_path / "missing.map")
+    p = tmp_path / "secret.map"
+    p.write_text("S.\nS.\n")
+    import hazard_sim.grid as grid
+
+    def denied(path, *a, **k):  # chmod 0 does not stop root, so the OS error is simulated
+        raise PermissionError(13, "Permission denied", str(path))
+    monkeypatch.setattr(grid, "open", denied, raising=False)
+    with pytest.raises(MapFormatError, match=f"{p}: permission denied"):
+        GridMap.load(p)
+
+
+def test_fractional_cells_are_refused():
+    m = GridMap.from_text(SMALL)
+    with pytest.raises(ValueError, match=r"start must be an \(x, y\) pair of ints, got \(3.7, 0\)"):
+        m.check_free((3.7, 0), "start")
+    with pytest.raises(ValueError, match="pair of ints"):
+        m.check_free((True, 0), "start")
+    assert m.check_free((np.int64(1), 2.0)) == (1, 2)

@@ -141,3 +141,14 @@ def test_map_start_cell_is_the_default_start():
     w = world(m)
     w.reset(5)
     assert w.agent == (4, 1)
+
+
+@pytest.mark.parametrize("action", [-1, 8, 100, -8, 2.5, "N", None])
+def test_move_refuses_actions_outside_0_to_7(action):
+    w = HazardWorld(ROOM, FloodConfig("A", onset=100))
+    w.reset(0, start=(3, 0))
+    with pytest.raises(ValueError, match=r"action must be an int in \[0, 7\]"):
+        w.move(action)
+    assert w.agent == (3, 0)  # nothing moved
+    w.step(np.int64(W))
+    assert w.agent == (2, 0)

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from . import render as _render
 from .floods import FLOOD_TYPES, FloodConfig
 from .generator import BENCHMARK_MAPS_PER_DENSITY, BENCHMARK_SIZES, DENSITIES, benchmark_map
-from .grid import GridMap
+from .grid import GridMap, check_playable, load_playable
 from .sensors import SensorConfig
 from .world import N_ACTIONS, HazardWorld, Rewards, Status
 
@@ -106,7 +106,8 @@ class HazardRelocationEnv(gym.Env):
         self._max_steps = max_steps
 
         if map is not None:
-            self._custom = map if isinstance(map, GridMap) else GridMap.load(map)
+            self._custom = check_playable(map, "map") if isinstance(map, GridMap) \
+                else load_playable(map)
             self._n_maps = 1
             if pairs != "random" and self._custom.start is None:
                 self.pairs = "random"
@@ -120,8 +121,8 @@ class HazardRelocationEnv(gym.Env):
                 raise ValueError(f"size must be an int >= 8, got {size!r}")
             self.size, self.density = int(size), density
             self._n_maps = BENCHMARK_MAPS_PER_DENSITY
-        if map_index is not None and not 0 <= map_index < self._n_maps:
-            raise ValueError(f"map_index must be in [0, {self._n_maps - 1}] or None, got {map_index!r}")
+        if map_index is not None:
+            map_index = _index_in("map_index", map_index, self._n_maps)
         self.map_index = map_index
         self._worlds: dict[int, HazardWorld] = {}
         self._bench: dict[int, Any] = {}
@@ -160,8 +161,8 @@ class HazardRelocationEnv(gym.Env):
             j = options.get("pair_index")
             if j is None:
                 j = int(rng.integers(len(bm.pairs)))
-            elif not 0 <= j < len(bm.pairs):
-                raise ValueError(f"pair_index must be in [0, {len(bm.pairs) - 1}], got {j!r}")
+            else:
+                j = _index_in("pair_index", j, len(bm.pairs))
             sx, sy, gx, gy = (int(v) for v in bm.pairs[j])
             return start or (sx, sy), goal or (gx, gy)
         if bm is not None and self.pairs == "pool":
@@ -181,8 +182,7 @@ class HazardRelocationEnv(gym.Env):
         index = options.get("map_index", self.map_index)
         if index is None:
             index = int(self.np_random.integers(self._n_maps))
-        if not 0 <= index < self._n_maps:
-            raise ValueError(f"map_index must be in [0, {self._n_maps - 1}], got {index!r}")
+        index = _index_in("map_index", index, self._n_maps)
         self._current = index
         self.world = self._world(index)
         start, goal = self._draw_pair(index, options)
@@ -191,7 +191,7 @@ class HazardRelocationEnv(gym.Env):
 
     def step(self, action):
         if not (type(action) is int and 0 <= action < N_ACTIONS):  # fast path for plain ints
-            if not self.action_space.contains(action):
+            if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
                 raise ValueError(f"action must be an int in [0, {N_ACTIONS - 1}], got {action!r}")
             action = int(action)
         reward, terminated, truncated = self.world.step(action)
@@ -218,6 +218,15 @@ class HazardRelocationEnv(gym.Env):
     @property
     def succeeded(self) -> bool:
         return self.world.status == Status.SUCCEEDED
+
+
+def _index_in(name: str, value, n: int) -> int:
+    """``value`` as an int in ``[0, n)``, or ``ValueError`` naming ``name`` (``2.7`` and
+    ``True`` are not indices)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
+            or not 0 <= value < n:
+        raise ValueError(f"{name} must be an int in [0, {n - 1}], got {value!r}")
+    return int(value)
 
 
 ENV_ID = "HazardRelocation-v0"

@@ -1,14 +1,28 @@
 """Files written atomically: a reader sees the old file or the new one, never half of one.
 
 Every file the project writes (maps, Q-tables, checkpoints, results, figures) goes through
-these two functions: a temporary file in the same folder, fsync, then ``os.replace``.
+these two functions: a temporary file ``.<name>.<pid>.<random>.tmp`` in the same folder, fsync,
+then ``os.replace``. A process killed during a write (``kill -9``, power loss) leaves its
+temporary file behind; the next write of the same file, or :func:`remove_stale_temporaries` on
+the folder, removes it. Only files of exactly that pattern whose writer process is gone are
+removed, so other files and writes in progress are never touched.
+
+An OS error (full disk, read-only folder, a file where a folder should be) is raised with the
+path of the file being written, so the message names it.
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import re
 import tempfile
+import time
 from pathlib import Path
+
+_TMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[a-z0-9_]{8}\.tmp$")
+_LEGACY_TMP = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")  # before the writer's pid
+LEGACY_STALE_AFTER = 3600.0  # [s] a pid-less temporary file this old is stale
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -17,10 +31,23 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically: readers see the old file or the new, never half."""
+    """Write ``data`` to ``path`` atomically: readers see the old file or the new, never half.
+    Removes stale temporary files of earlier, killed writes of ``path`` first."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)  # its error names the folder
+    except FileExistsError as exc:  # a file is in the way
+        raise NotADirectoryError(errno.ENOTDIR, "not a folder", exc.filename) from None
+    remove_stale_temporaries(path.parent, only=path.name)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
+                                   dir=path.parent)
+    except OSError as exc:  # it names the temporary file; the user knows the folder
+        raise _with_path(exc, path.parent) from None
+    if path.is_dir():
+        os.close(fd)
+        os.unlink(tmp)
+        raise IsADirectoryError(errno.EISDIR, "is a folder", str(path))
     try:
         umask = os.umask(0)
         os.umask(umask)
@@ -30,10 +57,66 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError):
+            raise _with_path(exc, path) from None
         raise
     return path
+
+
+def _with_path(exc: OSError, path: Path | None) -> OSError:
+    """``exc`` naming ``path`` (a write error carries no file name; a rename names the
+    temporary file, which means nothing to the user)."""
+    if path is None:
+        return exc
+    return type(exc)(exc.errno, exc.strerror or str(exc), str(path))
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # exists (another user's) or not a pid we can judge: leave it
+    return True
+
+
+def remove_stale_temporaries(folder: str | os.PathLike, only: str | None = None) -> list[Path]:
+    """Remove the temporary files :func:`atomic_write_bytes` left in ``folder`` when its process
+    was killed (``only``: just those of that file name). A file counts as stale when the pid in
+    its name is not a running process (or, for the older pid-less names, after an hour).
+    Returns what was removed; a missing folder is no error."""
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except (FileNotFoundError, NotADirectoryError):
+        return removed
+    now = time.time()
+    for e in entries:
+        if not (e.name.startswith(".") and e.name.endswith(".tmp")):
+            continue
+        m = _TMP.match(e.name)
+        if m is not None and (only is None or m["name"] == only):
+            stale = not _process_alive(int(m["pid"]))
+        else:
+            m = _LEGACY_TMP.match(e.name)
+            if m is None or (only is not None and m["name"] != only):
+                continue
+            try:
+                stale = now - e.stat(follow_symlinks=False).st_mtime > LEGACY_STALE_AFTER
+            except OSError:
+                continue
+        if stale and e.is_file(follow_symlinks=False):
+            try:
+                os.unlink(e.path)
+                removed.append(Path(e.path))
+            except FileNotFoundError:
+                pass
+    return removed

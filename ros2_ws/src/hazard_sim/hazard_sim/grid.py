@@ -19,7 +19,13 @@ Text format (``.map`` files), one row of the grid per line, north first::
 
 Symbols: ``.`` free, ``@`` obstacle, ``#`` hazard (flooded from tick 0, never recedes),
 ``S`` safe-zone cell, ``R`` the robot's start cell (optional, at most one). These are the
-report's symbols (``@ . #``) plus ``S`` and ``R``.
+report's symbols (``@ . #``) plus ``S`` and ``R``. The file is UTF-8 (a byte-order mark at the
+top is allowed); a map is at most ``MAX_SIDE`` x ``MAX_SIDE`` (4096 x 4096) cells and a file at
+most ``MAX_FILE_BYTES`` (64 MiB), checked before anything big is allocated.
+
+A map that parses can still be unplayable: :func:`check_playable` (and :func:`load_playable`,
+which every tool and node uses for a user's map file) refuses a map without an open start cell
+or whose safe zone no start can reach, naming the file and the reason.
 """
 
 from __future__ import annotations
@@ -39,6 +45,9 @@ HAZARD = 2
 
 SYMBOLS = {".": "free", "@": "obstacle", "#": "hazard", "S": "safe zone", "R": "robot start"}
 FORMAT_HEADER = "; hazard-relocation map v1"
+MAX_SIDE = 4096                 # [cells] the largest width or height a map file may have
+MAX_FILE_BYTES = 64 * 2**20     # [bytes] the largest map file read (rows plus comments)
+_NOT_SYMBOLS = str.maketrans("", "", "".join(SYMBOLS))
 
 
 class MapFormatError(ValueError):
@@ -105,7 +114,7 @@ class GridMap:
     def check_free(self, cell, what: str = "cell") -> tuple[int, int]:
         """Return ``cell`` as an ``(x, y)`` int tuple, or raise naming it if it is not free."""
         try:
-            x, y = (int(v) for v in cell)
+            x, y = (_index(v) for v in cell)
         except (TypeError, ValueError):
             raise ValueError(f"{what} must be an (x, y) pair of ints, got {cell!r}") from None
         if not self.in_bounds((x, y)):
@@ -150,11 +159,14 @@ class GridMap:
     @classmethod
     def from_text(cls, text: str, source: str = "<string>") -> "GridMap":
         """Parse the text format. Errors name ``source``, the line and the column (1-based)."""
+        if text.startswith("\ufeff"):  # a UTF-8 byte-order mark (some editors write one)
+            text = text[1:]
         rows: list[str] = []
         row_lines: list[int] = []
         meta: dict[str, str] = {}
+        width = None
         for lineno, raw in enumerate(text.splitlines(), start=1):
-            line = raw.rstrip("\r\n").rstrip()
+            line = raw.rstrip()
             if not line.strip():
                 continue
             if line.lstrip().startswith(";"):
@@ -163,36 +175,46 @@ class GridMap:
                 if sep and key.strip() and " " not in key.strip():
                     meta[key.strip()] = value.strip()
                 continue
+            if width is None:
+                width = len(line)
+                if width > MAX_SIDE:
+                    raise MapFormatError(f"{source}: line {lineno}: row has {width} columns; "
+                                         f"a map is at most {MAX_SIDE} x {MAX_SIDE} cells")
+            elif len(line) != width:
+                raise MapFormatError(
+                    f"{source}: line {lineno}: row has {len(line)} columns, expected {width} "
+                    f"(rows must all be the same length)")
+            if line.translate(_NOT_SYMBOLS):
+                col, ch = next((c, ch) for c, ch in enumerate(line, start=1) if ch not in SYMBOLS)
+                raise MapFormatError(
+                    f"{source}: line {lineno}, column {col}: unknown symbol {ch!r} "
+                    f"(expected one of {' '.join(SYMBOLS)})")
+            if len(rows) == MAX_SIDE:
+                raise MapFormatError(f"{source}: line {lineno}: more than {MAX_SIDE} rows; a map "
+                                     f"is at most {MAX_SIDE} x {MAX_SIDE} cells")
             rows.append(line)
             row_lines.append(lineno)
         if not rows:
             raise MapFormatError(f"{source}: no map rows (only comments or blank lines)")
-        width = len(rows[0])
-        for line, lineno in zip(rows, row_lines):
-            if len(line) != width:
-                raise MapFormatError(
-                    f"{source}: line {lineno}: row has {len(line)} columns, expected {width} "
-                    f"(rows must all be the same length)")
-            for col, ch in enumerate(line, start=1):
-                if ch not in SYMBOLS:
-                    raise MapFormatError(
-                        f"{source}: line {lineno}, column {col}: unknown symbol {ch!r} "
-                        f"(expected one of {' '.join(SYMBOLS)})")
-        chars = np.array([list(r) for r in rows], dtype="<U1")
-        starts = np.argwhere(chars == "R")
+        chars = np.frombuffer("".join(rows).encode("ascii"), np.uint8).reshape(len(rows), width)
+        starts = np.argwhere(chars == ord("R"))
         if len(starts) > 1:
             (y0, x0), (y1, x1) = starts[:2]
             raise MapFormatError(
                 f"{source}: more than one start 'R' (line {row_lines[y0]}, column {x0 + 1} and "
                 f"line {row_lines[y1]}, column {x1 + 1})")
-        if not (chars == "S").any():
+        safe = chars == ord("S")
+        if not safe.any():
             raise MapFormatError(f"{source}: no safe zone: the map needs at least one 'S' cell")
         if len(rows) < 2 or width < 2:
             raise MapFormatError(f"{source}: a map must be at least 2x2 cells, got {width}x{len(rows)}")
         meta.pop("hazard-relocation", None)
         start = None if len(starts) == 0 else (int(starts[0][1]), int(starts[0][0]))
-        return cls(obstacles=chars == "@", safe=chars == "S", hazard=chars == "#",
-                   start=start, meta=meta)
+        try:
+            return cls(obstacles=chars == ord("@"), safe=safe, hazard=chars == ord("#"),
+                       start=start, meta=meta)
+        except ValueError as exc:  # pragma: no cover - the checks above cover what text can say
+            raise MapFormatError(f"{source}: {exc}") from None
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the text format atomically (a temporary file renamed over ``path``)."""
@@ -200,12 +222,108 @@ class GridMap:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "GridMap":
+        """Read a map file. Every failure is a :class:`MapFormatError` naming the file: missing,
+        a folder, unreadable, too big, not UTF-8 text, or not the format (line and column)."""
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            with open(path, "rb") as fh:  # a pipe works too (bounded read)
+                data = fh.read(MAX_FILE_BYTES + 1)
+        except IsADirectoryError:
+            raise MapFormatError(f"{path}: is a folder, not a map file") from None
+        except FileNotFoundError:
+            raise MapFormatError(f"{path}: no such map file") from None
+        except PermissionError:
+            raise MapFormatError(f"{path}: permission denied (cannot read the map file)") from None
+        except OSError as exc:
+            raise MapFormatError(f"{path}: cannot read the map file ({exc.strerror or exc})") from None
+        if len(data) > MAX_FILE_BYTES:
+            raise MapFormatError(f"{path}: larger than {MAX_FILE_BYTES // 2**20} MiB; a map file "
+                                 f"is at most {MAX_SIDE} x {MAX_SIDE} cells")
+        try:
+            text = data.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise MapFormatError(f"{path}: not a UTF-8 text map file ({exc})") from None
         return cls.from_text(text, source=str(path))
 
     def with_meta(self, extra: Mapping[str, object]) -> "GridMap":
         return GridMap(self.obstacles, self.safe, self.hazard, self.start, {**self.meta, **extra})
+
+
+def _index(v) -> int:
+    """``v`` as an int if it is an integer (an int, a NumPy integer or a whole float), else
+    ``ValueError``: a cell is never silently truncated (``3.7`` is not cell 3)."""
+    if isinstance(v, (bool, np.bool_)):
+        raise ValueError(f"not an integer: {v!r}")
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    f = float(v)
+    if not f.is_integer():
+        raise ValueError(f"not an integer: {v!r}")
+    return int(f)
+
+
+def start_cells(gmap: GridMap) -> np.ndarray:
+    """The cells an episode may start from when none is given, ``(n, 2)`` as ``(x, y)``: the
+    open cells (not obstacle, hazard or safe zone) of the east start strip, or every open cell
+    when that strip has none. ``HazardWorld`` draws its starts from these."""
+    from .generator import default_edge  # generator imports this module
+
+    open_ = ~(gmap.obstacles | gmap.hazard | gmap.safe)
+    strip = open_.copy()
+    strip[:, : gmap.width - default_edge(gmap.width)] = False
+    return np.argwhere(strip if strip.any() else open_)[:, ::-1]
+
+
+def reachable_from_safe(gmap: GridMap) -> np.ndarray:
+    """``bool (h, w)``: the cells from which a free path (no obstacle, no initial hazard) leads
+    to the safe zone. A robot's diagonal move may not squeeze between two obstacles, so such a
+    path exists exactly when one exists in 4-connected steps."""
+    h, w = gmap.shape
+    W = w + 2
+    passable = np.zeros((h + 2, W), bool)
+    passable[1:-1, 1:-1] = ~(gmap.obstacles | gmap.hazard)
+    flat = passable.ravel()
+    seen = np.zeros_like(flat)
+    frontier = np.flatnonzero(np.pad(gmap.safe, 1).ravel())
+    seen[frontier] = True
+    steps = np.array([-1, 1, -W, W])
+    slot = np.zeros(flat.size, np.int64)  # scratch: drops duplicates in O(n), without a sort
+    while frontier.size:
+        nxt = (frontier[:, None] + steps).ravel()
+        nxt = nxt[flat[nxt] & ~seen[nxt]]
+        order = np.arange(nxt.size)
+        slot[nxt] = order
+        nxt = nxt[slot[nxt] == order]
+        seen[nxt] = True
+        frontier = nxt
+    return seen.reshape(h + 2, W)[1:-1, 1:-1]
+
+
+def check_playable(gmap: GridMap, source: str = "<map>") -> GridMap:
+    """``gmap`` if an episode can be played on it, else :class:`MapFormatError` naming
+    ``source`` and the reason: no open start cell, the start ``R`` cut off from the safe zone,
+    or no start cell that can reach the safe zone (walls, water or the map edge in between).
+    Returns the map, so ``check_playable(GridMap.load(p), p)`` reads as one step."""
+    if gmap.start is None:
+        cells = start_cells(gmap)
+        if len(cells) == 0:
+            raise MapFormatError(f"{source}: no open start cell (every cell is an obstacle, "
+                                 f"hazard or safe zone); add a '.' or an 'R' cell")
+    reach = reachable_from_safe(gmap)
+    if gmap.start is not None:
+        x, y = gmap.start
+        if not reach[y, x]:
+            raise MapFormatError(f"{source}: the safe zone cannot be reached from the start 'R' "
+                                 f"at ({x}, {y}): obstacles, hazard or the map edge are in between")
+    elif not reach[cells[:, 1], cells[:, 0]].any():
+        x0 = int(cells[:, 0].min())
+        raise MapFormatError(f"{source}: the safe zone cannot be reached from any start cell "
+                             f"(the open cells of columns x >= {x0}): obstacles, hazard or the map "
+                             f"edge are in between")
+    return gmap
+
+
+def load_playable(path: str | os.PathLike) -> GridMap:
+    """:meth:`GridMap.load` then :func:`check_playable`: what a tool, node or environment calls
+    for a user's map file. Every failure is one :class:`MapFormatError` naming the file."""
+    return check_playable(GridMap.load(path), str(path))

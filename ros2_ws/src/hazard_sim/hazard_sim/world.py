@@ -278,10 +278,17 @@ class HazardWorld:
 
     # --- dynamics ----------------------------------------------------------------------------
     def move(self, action: int) -> bool:
-        """Move the agent (no tick) and update ``status``. Returns whether the agent moved."""
+        """Move the agent (no tick) and update ``status``. Returns whether the agent moved.
+        ``action`` is an int in [0, 7] (``ACTIONS``); anything else is a ``ValueError``."""
         if self.status != Status.RUNNING:
             raise RuntimeError(f"the episode is over ({self.status.name}); call reset()")
-        dx, dy, d, dyi = self._moves[action]
+        try:  # one comparison on the hot path; -1 would otherwise index from the end
+            if not 0 <= action < 8:
+                raise IndexError
+            dx, dy, d, dyi = self._moves[action]
+        except (IndexError, TypeError):
+            raise ValueError(f"action must be an int in [0, {N_ACTIONS - 1}] (0 N, 1 NE, ... "
+                             f"7 NW), got {action!r}") from None
         i = self._i
         bl = self._blocked
         if bl[i + d] or (dx and dy and bl[i + dx] and bl[i + dyi]):
