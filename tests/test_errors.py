@@ -80,3 +80,212 @@ def test_conftest_respects_a_callers_ros_domain_id(given):
         assert out[0] == given
     else:
         assert 0 <= int(out[0]) <= 232
+
+
+# --- one error path for the command-line tools: one line, exit 2 ----------------------------------
+def _table():
+    import segway_agent
+    return Path(segway_agent.__file__).parent / "data" / "default_qtable.npz"
+
+
+def _cli(name):
+    if name == "hazard_sim":
+        from hazard_sim.cli import main
+    elif name == "train":
+        from segway_agent.cli.train import main
+    elif name == "evaluate":
+        from segway_agent.cli.evaluate import main
+    else:
+        from segway_agent.cli.benchmark import main
+    return main
+
+
+def _one_line_error(capsys, text):
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err
+    last = err.splitlines()[-1]
+    assert text in last, err
+    return last
+
+
+BAD_ARGUMENTS = [
+    ("evaluate", ["--policy", "random", "--pairs", "0"], "argument --pairs: expected an integer in [1, 100], got '0'"),
+    ("evaluate", ["--policy", "random", "--pairs", "101"], "argument --pairs: expected an integer in [1, 100]"),
+    ("evaluate", ["--policy", "random", "--maps", "10"], "argument --maps: expected an integer in [0, 9]"),
+    ("evaluate", ["--policy", "random", "--seed", "-5"], "argument --seed: expected an integer >= 0, got '-5'"),
+    ("train", ["--out", "x", "--checkpoint-every", "-1"], "argument --checkpoint-every: expected an integer >= 0"),
+    ("train", ["--out", "x", "--eval-pairs", "101"], "argument --eval-pairs: expected an integer in [0, 100] (0 = skip), got '101'"),
+    ("train", ["--out", "x", "--seed", "-5"], "argument --seed: expected an integer >= 0"),
+    ("train", ["--out", "x", "--iterations", "0"], "argument --iterations: expected an integer >= 1"),
+    ("train", ["--out", "x", "--alpha", "3"], "argument --alpha: alpha must be in (0, 1], got 3.0"),
+    ("train", ["--out", "x", "--flood-speed", "-1"], "argument --flood-speed: must be in [0, 100] [cells/tick], got -1.0"),
+    ("train", ["--out", "x", "--size", "7"], "argument --size: must be in [8, 1024] [cells], got 7"),
+    ("train", ["--out", "x", "--window", "2.5"], "argument --window: must be an integer [cells], got '2.5'"),
+    ("benchmark", ["--iterations", "0"], "argument --iterations: expected an integer >= 1, got '0'"),
+    ("benchmark", ["--pairs", "0"], "argument --pairs: expected an integer in [1, 100], got '0'"),
+    ("benchmark", ["--pairs", "-1"], "argument --pairs: expected an integer in [1, 100], got '-1'"),
+    ("benchmark", ["--sizes", "7"], "argument --sizes: must be in [8, 1024] [cells], got 7"),
+    ("benchmark", ["--workers", "0"], "argument --workers: expected an integer in [1, 256], got '0'"),
+    ("benchmark", ["--seed", "-5"], "argument --seed: expected an integer >= 0"),
+    ("hazard_sim", ["show", "--tick", "-1"], "argument --tick: expected an integer in [0, 100000]"),
+    ("hazard_sim", ["show", "--flood-speed", "-1"], "argument --flood-speed: must be in [0, 100]"),
+    ("hazard_sim", ["replay", "--fps", "0"], "argument --fps: expected a finite number in (0, 1000]"),
+    ("hazard_sim", ["generate", "--seed", "-5"], "argument --seed: expected an integer >= 0"),
+]
+
+
+# if a check were missing, these make the run short and keep it in tmp_path
+SAFE = {"train": ["--size", "16", "--maps", "0", "--iterations", "2", "--epoch", "1",
+                  "--eval-pairs", "0", "--quiet"],
+        "benchmark": ["--sizes", "16", "--densities", "sparse", "--floods", "A", "--methods",
+                      "random", "--workers", "1", "--iterations", "2", "--pairs", "1", "--quiet"],
+        "evaluate": ["--maps", "0", "--pairs", "1"], "hazard_sim": []}
+
+
+@pytest.mark.parametrize("tool, argv, text", BAD_ARGUMENTS)
+def test_bad_arguments_are_one_argparse_line_and_exit_2(tmp_path, capsys, tool, argv, text):
+    argv = [str(tmp_path / "out") if a == "x" else a for a in argv]
+    if tool == "benchmark":
+        argv += ["--out", str(tmp_path / "out")]
+    sub = argv[:1] if tool == "hazard_sim" else []
+    assert _cli(tool)(sub + SAFE[tool] + argv[len(sub):]) == 2
+    _one_line_error(capsys, f"error: {text}")
+
+
+def test_bad_files_and_os_errors_are_one_line_naming_the_path(tmp_path, capsys, monkeypatch):
+    show = _cli("hazard_sim")
+    assert show(["show", "--map-file", str(tmp_path)]) == 2
+    _one_line_error(capsys, f"error: {tmp_path}: is a folder, not a map file")
+    walled = tmp_path / "walled.map"
+    walled.write_text("S@...\nS@...\n")
+    assert show(["show", "--map-file", str(walled)]) == 2
+    _one_line_error(capsys, f"error: {walled}: the safe zone cannot be reached from any start cell")
+    full = tmp_path / "full.map"
+    full.write_text("SS\nSS\n")
+    assert show(["replay", "--map-file", str(full)]) == 2
+    _one_line_error(capsys, f"error: {full}: no open start cell")
+
+    train = _cli("train")
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    small = ["--size", "16", "--maps", "0", "--iterations", "4", "--epoch", "2", "--quiet",
+             "--eval-pairs", "0"]
+    assert train(small + ["--out", str(afile)]) == 2
+    _one_line_error(capsys, f"error: --out {afile}: {afile} is a file, not a folder")
+    assert train(small + ["--out", str(afile / "run")]) == 2
+    _one_line_error(capsys, f"{afile} is a file, not a folder")
+
+    evaluate = _cli("evaluate")
+    assert evaluate(["--policy", "random", "--maps", "0", "--pairs", "1", "--json", str(tmp_path)]) == 2
+    _one_line_error(capsys, f"error: --json {tmp_path}: is a folder; give a file name")
+    assert evaluate(["--qtable", str(tmp_path)]) == 2
+    _one_line_error(capsys, f"error: {tmp_path}: is a folder, not a Q-table file")
+
+    # a read-only folder and a full disk (simulated: root may write anywhere)
+    import errno
+    import hazard_sim.fileio as fileio
+    real_mkstemp = fileio.tempfile.mkstemp
+
+    def read_only(*a, **k):
+        raise PermissionError(errno.EACCES, "Permission denied", "/x/.tmp")
+    monkeypatch.setattr(fileio.tempfile, "mkstemp", read_only)
+    ro = tmp_path / "ro"
+    assert train(small + ["--out", str(ro)]) == 2
+    _one_line_error(capsys, f"error: {ro}: permission denied")
+    monkeypatch.setattr(fileio.tempfile, "mkstemp", real_mkstemp)
+
+    def no_space(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(fileio.os, "fsync", no_space)
+    assert train(small + ["--out", str(tmp_path / "run")]) == 2
+    _one_line_error(capsys, f"error: {tmp_path / 'run' / 'config.json'}: no space left on the device")
+    assert evaluate(["--policy", "random", "--maps", "0", "--pairs", "1",
+                     "--json", str(tmp_path / "ev.json")]) == 2
+    _one_line_error(capsys, f"error: {tmp_path / 'ev.json'}: no space left on the device")
+    assert not list(tmp_path.glob("**/.*.tmp"))
+
+
+def test_a_failed_worker_task_is_one_line_naming_the_task(tmp_path, capsys):
+    bench = _cli("benchmark")
+    argv = ["--sizes", "16", "--densities", "sparse", "--floods", "B", "--methods", "double-q",
+            "random", "--iterations", "4", "--pairs", "1", "--out", str(tmp_path), "--quiet"]
+    assert bench(argv + ["--workers", "1"]) == 0
+    capsys.readouterr()
+    (tmp_path / "cells" / "16-sparse-B-double-q.json").unlink()
+    (tmp_path / "cells" / "16-sparse-B-random.json").unlink()
+    [ck] = tmp_path.glob("runs/*/checkpoint.npz")
+    ck.write_bytes(b"broken")
+    assert bench(argv + ["--workers", "2"]) == 2  # the QTableError is raised inside a worker
+    last = _one_line_error(capsys, "error: task 16-sparse-B-double-q: ")
+    assert f"{ck}: not a Q-table file" in last and "tasks finished and kept" in last
+
+
+# --- interruptions: a real process, a real signal ------------------------------------------------
+def _env():
+    env = dict(os.environ)
+    env.setdefault("MPLBACKEND", "Agg")
+    return env
+
+
+def _wait_for(pred, proc, timeout=180.0):
+    import time
+    end = time.monotonic() + timeout
+    while not pred():
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            raise AssertionError(f"exited early ({proc.returncode}): {out}\n{err}")
+        if time.monotonic() > end:
+            proc.kill()
+            raise AssertionError("timed out waiting")
+        time.sleep(0.1)
+
+
+BENCH = ["--sizes", "32", "--densities", "sparse", "--floods", "A", "--methods", "random",
+         "double-q", "--iterations", "100000", "--pairs", "2", "--workers", "2", "--quiet"]
+
+
+@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGINT to the driver", "SIGTERM to the group"])
+def test_benchmark_stops_on_a_signal_keeps_finished_tasks_and_resumes(tmp_path, how):
+    import re
+    cmd = [sys.executable, "-m", "segway_agent.cli.benchmark", *BENCH, "--out", str(tmp_path)]
+    cells = tmp_path / "cells"
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(), start_new_session=True)
+    # the baseline finishes in seconds; the learner (100000 iterations) is still training
+    _wait_for(lambda: (cells / "32-sparse-A-random.json").exists(), proc)
+    sig = signal.SIGTERM if "SIGTERM" in how else signal.SIGINT
+    if "group" in how:
+        os.killpg(proc.pid, sig)
+    else:
+        os.kill(proc.pid, sig)
+    out, err = proc.communicate(timeout=120)  # bounded; a hang fails here
+    assert proc.returncode == (143 if sig == signal.SIGTERM else 130), err
+    assert "Traceback" not in err and "leaked" not in err, err
+    kept = sorted(p.name for p in cells.glob("*.json"))
+    assert kept == ["32-sparse-A-random.json"]
+    m = re.search(r"interrupted: (\d+) of 2 tasks are finished and kept", err)
+    assert m and int(m.group(1)) == len(kept), err  # it says what is on disk
+    assert "re-run the same command to resume" in err
+    # the same command resumes: the finished task is reused
+    again = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=_env(), start_new_session=True)
+    first = again.stdout.readline()
+    os.killpg(again.pid, signal.SIGINT)
+    _, err2 = again.communicate(timeout=120)
+    assert "2 tasks (1 already done)" in first, first + err2
+    assert again.returncode == 130 and "Traceback" not in err2, err2
+
+
+def test_train_stops_on_ctrl_c_and_says_which_checkpoint_it_kept(tmp_path):
+    from segway_agent.qtable import read_meta
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "segway_agent.cli.train", "--size", "16", "--maps", "0",
+           "--iterations", "1000000", "--checkpoint-every", "5", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(), start_new_session=True)
+    _wait_for(lambda: (out / "checkpoint.npz").exists(), proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    done = read_meta(out / "checkpoint.npz")["training"]["iteration"]
+    assert f"checkpoint.npz holds iteration {done} of 1000000; re-run the same command" in err

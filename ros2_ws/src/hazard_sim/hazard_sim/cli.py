@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from . import render, scenario
+from .clierrors import SEED, float_range, int_range
+from .clierrors import main as cli_main
 from .floods import FLOOD_TYPES, FloodConfig
 from .generator import benchmark_map, generate_map
-from .grid import GridMap, MapFormatError
+from .grid import GridMap, check_playable
 from .replay import flee_west, random_policy, run_episode, save_episode
 from .world import HazardWorld
 
@@ -33,7 +35,7 @@ def _add_flood_args(p: argparse.ArgumentParser) -> None:
 
 def _load_map(args) -> GridMap:
     m = scenario.from_args(args).load_map()
-    return m if isinstance(m, GridMap) else m.map
+    return check_playable(m, args.map_file) if isinstance(m, GridMap) else m.map
 
 
 def _flood(args) -> FloodConfig:
@@ -115,8 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("generate", help="write a generated or benchmark map")
     scenario.add_arguments(p, groups=("map",), skip=("map_file",))
-    p.add_argument("--height", type=int, help="height [cells] (default: the --size)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--height", type=scenario.arg_type("size"),
+                   help="height [cells] (default: the --size)")
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--benchmark", action="store_true", help="the benchmark map --map-index instead")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     p.set_defaults(func=cmd_generate)
@@ -124,8 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("show", help="print a map (with a flood at --tick)")
     _add_map_args(p)
     _add_flood_args(p)
-    p.add_argument("--tick", type=int, default=0)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tick", type=int_range(0, 100_000), default=0)
+    p.add_argument("--seed", type=SEED, default=0)
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("replay", help="run one episode and write a GIF")
@@ -133,30 +136,28 @@ def build_parser() -> argparse.ArgumentParser:
     _add_flood_args(p)
     scenario.add_arguments(p, groups=("episode",))
     p.add_argument("--policy", choices=("flee", "random"), default="flee")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--gif", type=Path)
     p.add_argument("--frames", type=Path, help="folder for one PNG per tick")
-    p.add_argument("--fps", type=float, default=8.0)
-    p.add_argument("--cell", type=int, help="pixels per cell")
+    p.add_argument("--fps", type=float_range(0, 1000, low_open=True), default=8.0)
+    p.add_argument("--cell", type=int_range(1, 64), help="pixels per cell")
     p.add_argument("--quiet", action="store_true", help="do not print the final grid")
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("figure", help="a map with each flood type, as one PNG")
     _add_map_args(p)
-    p.add_argument("--tick", type=int, default=24)
-    p.add_argument("--seed", type=int, default=3)
+    p.add_argument("--tick", type=int_range(0, 100_000), default=24)
+    p.add_argument("--seed", type=SEED, default=3)
     p.add_argument("-o", "--output", type=Path, default=Path("floods.png"))
     p.set_defaults(func=cmd_figure)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except (MapFormatError, ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    """Exit status: 0 done, 2 a bad argument or file or an OS error (one line naming it), 130
+    on Ctrl-C (143 on SIGTERM); nothing is half-written (every file is written atomically)."""
+    return cli_main(build_parser(), argv, lambda args: args.func(args),
+                    lambda args: "interrupted (no file was half-written)")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -228,6 +228,33 @@ def _bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
 
 
+def arg_type(name: str):
+    """An argparse ``type=`` for setting ``name``: parses the text as the setting's kind and
+    checks its range, so a bad value is argparse's own one-line
+    ``error: argument --flood-speed: must be in [0, 100] [cells/tick], got -1.0`` (exit 2)."""
+    s = SETTINGS[name]
+    if s.kind is bool:
+        return _bool
+
+    def parse(text: str):
+        if s.kind is str:
+            value: Any = text
+        else:
+            try:
+                value = s.kind(text)
+            except ValueError:
+                want = "an integer" if s.kind is int else "a number"
+                unit = f" [{s.unit}]" if s.unit else ""
+                raise argparse.ArgumentTypeError(f"must be {want}{unit}, got {text!r}") from None
+        try:
+            return s.check(value)
+        except ValueError as exc:  # "<name> must be ...": argparse already names the option
+            raise argparse.ArgumentTypeError(str(exc).removeprefix(s.name + " ")) from None
+
+    parse.__name__ = s.kind.__name__
+    return parse
+
+
 def add_arguments(parser: argparse.ArgumentParser, groups: Iterable[str] = GROUPS,
                   skip: Iterable[str] = (), defaults: Mapping[str, Any] | None = None) -> None:
     """Add one ``--option`` per setting of ``groups`` (less ``skip``), in argument groups.
@@ -247,7 +274,7 @@ def add_arguments(parser: argparse.ArgumentParser, groups: Iterable[str] = GROUP
             elif s.choices:
                 kw.update(choices=s.choices)
             else:
-                kw.update(type=s.kind, metavar=s.kind.__name__.upper())
+                kw.update(type=arg_type(name), metavar=s.kind.__name__.upper())
             g.add_argument(s.flag, **kw)
 
 

@@ -31,21 +31,26 @@ import io
 import json
 import math
 import os
+import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
 
+from hazard_sim.clierrors import SEED, CliError, check_output_folder, error_message, int_range
+from hazard_sim.clierrors import main as cli_main
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import BENCHMARK_SIZES
-from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
+from hazard_sim.fileio import atomic_write_bytes, atomic_write_text, remove_stale_temporaries
+from hazard_sim.scenario import arg_type
 
 from ..evaluation import evaluate
 from ..policies import ALIASES, LearnedPolicy, make_policy
 from ..training import DEFAULT_LEARNER, TrainConfig, train
-from .options import (TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
+from .options import (MAX_PAIRS, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
                       learner_config_of, scenario_of)
 
 PROFILES = {"quick": {"iterations": 200, "pairs": 20}, "full": {"iterations": 1000, "pairs": 100}}
@@ -228,15 +233,18 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--profile", choices=sorted(PROFILES), default="quick")
-    ap.add_argument("--sizes", type=int, nargs="+", default=list(BENCHMARK_SIZES))
+    ap.add_argument("--sizes", type=arg_type("size"), nargs="+", default=list(BENCHMARK_SIZES),
+                    help=f"map sides [cells] (default {' '.join(map(str, BENCHMARK_SIZES))})")
     ap.add_argument("--densities", nargs="+", choices=DENSITY_ORDER, default=list(DENSITY_ORDER))
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=list(FLOOD_TYPES))
     ap.add_argument("--methods", nargs="+", choices=METHODS + tuple(ALIASES), default=list(METHODS),
                     help="methods to run (astar / astar-now are shell-safe names for a* / a*-now)")
-    ap.add_argument("--iterations", type=int, help="training iterations (default: the profile's)")
-    ap.add_argument("--pairs", type=int, help="standard pairs per map to evaluate (default: the profile's)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    ap.add_argument("--iterations", type=int_range(1),
+                    help="training iterations (default: the profile's)")
+    ap.add_argument("--pairs", type=int_range(1, MAX_PAIRS),
+                    help=f"standard pairs per map to evaluate, 1-{MAX_PAIRS} (default: the profile's)")
+    ap.add_argument("--seed", type=SEED, default=0)
+    ap.add_argument("--workers", type=int_range(1, 256), default=os.cpu_count() or 1,
                     help="worker processes (default: all cores)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--reported", type=Path, help="the report's numbers (default docs/reported-success-rates.csv)")
@@ -247,44 +255,141 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _cell_file(out: Path, t: dict) -> Path:
+    return out / "cells" / f"{task_id(t['size'], t['density'], t['flood'], t['method'])}.json"
+
+
+def _finished_on_disk(out: Path, tasks: list[dict]) -> list[dict]:
+    """The results of ``tasks`` already in ``out/cells`` (same signature), read from disk."""
+    done = []
+    for t in tasks:
+        f = _cell_file(out, t)
+        try:
+            prev = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(prev, dict) and prev.get("signature") == task_signature(t):
+            done.append(prev)
+    return done
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers itself)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(pool: ProcessPoolExecutor, futures) -> None:
+    """Stop now: cancel what has not started and terminate the workers (a task in progress
+    leaves its last training checkpoint, which the next run resumes; a finished task's file is
+    complete, written atomically)."""
+    for f in futures:
+        f.cancel()
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+    for proc in procs:
+        proc.join(5)
+        if proc.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
+            proc.kill()
+            proc.join(5)
+
+
+def _run_pool(todo: list[dict], workers: int, finished) -> None:
+    """Run ``todo`` on ``workers`` spawned processes, calling ``finished`` with each result.
+    Any exception (Ctrl-C, SIGTERM, a failed task) stops the pool promptly."""
+    # the workers start with SIGINT ignored (inherited through spawn's exec, so also during
+    # their start-up); the driver's own handler is back as soon as they are submitted
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                   initializer=_ignore_sigint)
+        futures = {pool.submit(run_task, t): t for t in todo}
+    finally:
+        signal.signal(signal.SIGINT, old)
+    try:
+        for f in as_completed(futures):
+            t = futures[f]
+            try:
+                res = f.result()
+            except BrokenProcessPool:
+                raise CliError("a worker process died (killed, or out of memory?)") from None
+            except Exception as exc:  # noqa: BLE001 - expected ones become one line
+                msg = error_message(exc)
+                if msg is None:
+                    raise
+                raise CliError(f"task {task_id(t['size'], t['density'], t['flood'], t['method'])}: "
+                               f"{msg}") from None
+            finished(res)
+    except BaseException:
+        _stop_pool(pool, futures)
+        raise
+    pool.shutdown(wait=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Exit status: 0 done, 2 a bad argument, file or OS error or a failed task (one line),
+    130 on Ctrl-C (143 on SIGTERM). Interrupted or failed, it stops within seconds and every
+    finished task stays in ``cells/`` (the same command resumes)."""
+    state: dict = {}
+
+    def interrupted(args) -> str:
+        tasks = state.get("tasks")
+        if tasks is None:
+            return "interrupted before any task started"
+        kept = len(_finished_on_disk(args.out, tasks))
+        return (f"interrupted: {kept} of {len(tasks)} tasks are finished and kept in "
+                f"{args.out / 'cells'} (training in progress keeps its last checkpoint in "
+                f"{args.out / 'runs'}); re-run the same command to resume")
+
+    def failed_note(args, msg: str) -> str:
+        tasks = state.get("tasks")
+        if tasks is None:
+            return msg
+        kept = len(_finished_on_disk(args.out, tasks))
+        return f"{msg} ({kept} of {len(tasks)} tasks finished and kept; the same command resumes)"
+
+    def body(args) -> int:
+        try:
+            return _main(args, state)
+        except CliError as exc:
+            raise CliError(failed_note(args, str(exc))) from None
+
+    return cli_main(build_parser(), argv, body, interrupted)
+
+
+def _main(args, state: dict) -> int:
     args.methods = list(dict.fromkeys(ALIASES.get(m, m) for m in args.methods))
     prof = PROFILES[args.profile]
-    args.iterations = args.iterations or prof["iterations"]
-    args.pairs = args.pairs or prof["pairs"]
-    if args.workers < 1:
-        print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
-        return 2
-    try:
-        base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
-                           learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    args.iterations = args.iterations if args.iterations is not None else prof["iterations"]
+    args.pairs = args.pairs if args.pairs is not None else prof["pairs"]
+    base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
+                       learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
+    for size in args.sizes:  # every cell's configuration is valid before a worker starts
+        for flood in args.floods:
+            base.scenario.with_(size=size, flood_type=flood)
     out = args.out
+    check_output_folder(out, "--out")
     (out / "cells").mkdir(parents=True, exist_ok=True)
+    for folder in (out, out / "cells"):
+        remove_stale_temporaries(folder)
     tasks = build_tasks(args, base, out)
     done, todo = [], []
     for t in tasks:
-        f = out / "cells" / f"{task_id(t['size'], t['density'], t['flood'], t['method'])}.json"
-        if f.exists():
-            try:
-                prev = json.loads(f.read_text())
-                if prev.get("signature") == task_signature(t):
-                    done.append(prev)
-                    continue
-            except (ValueError, KeyError):
-                pass
-        todo.append(t)
+        prev = _finished_on_disk(out, [t])
+        (done.extend(prev) if prev else todo.append(t))
+    state["tasks"] = tasks
     print(f"benchmark: {len(tasks)} tasks ({len(done)} already done), profile {args.profile}: "
-          f"{args.iterations} iterations, {args.pairs} pairs per map, {args.workers} workers -> {out}")
+          f"{args.iterations} iterations, {args.pairs} pairs per map, {args.workers} workers -> {out}",
+          flush=True)
     t0 = time.perf_counter()
     results = list(done)
     bar = None
     if not args.quiet:
         from tqdm import tqdm
         bar = tqdm(total=len(tasks), initial=len(done), unit="task", dynamic_ncols=True)
+
     def finished(res: dict) -> None:
         results.append(res)
         if bar is not None:
@@ -294,17 +399,11 @@ def main(argv: list[str] | None = None) -> int:
             bar.update(1)
 
     try:
-        if args.workers == 1:
+        if args.workers == 1 or len(todo) <= 1:
             for t in todo:
                 finished(run_task(t))
         else:
-            with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-                for f in as_completed([pool.submit(run_task, t) for t in todo]):
-                    finished(f.result())
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: re-run the same command to resume ({len(results)} tasks kept in "
-              f"{out / 'cells'})", file=sys.stderr)
-        return 130
+            _run_pool(todo, min(args.workers, len(todo)), finished)
     finally:
         if bar is not None:
             bar.close()

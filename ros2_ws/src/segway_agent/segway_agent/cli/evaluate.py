@@ -16,6 +16,8 @@ import json
 import sys
 from pathlib import Path
 
+from hazard_sim.clierrors import SEED, check_output_file, int_range
+from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.generator import benchmark_map
 from hazard_sim.replay import run_episode, save_episode
@@ -26,7 +28,7 @@ from ..evaluation import episode_rng, evaluate
 from ..policies import LearnedPolicy, make_policy
 from ..qtable import QTableError, check_observation, load_learner, observation_meta
 from ..training import table_scenario
-from .options import add_scenario_arguments, scenario_of
+from .options import MAX_PAIRS, add_scenario_arguments, scenario_of
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,9 +38,11 @@ def build_parser() -> argparse.ArgumentParser:
     who.add_argument("--qtable", type=Path, help="a Q-table file (greedy policy)")
     who.add_argument("--policy", choices=("astar", "astar-now", "random", "a*", "a*-now"),
                      help="a baseline instead: astar (with the forecast), astar-now, random")
-    ap.add_argument("--maps", type=int, nargs="+", default=list(range(10)))
-    ap.add_argument("--pairs", type=int, default=100, help="standard pairs per map (default 100)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the episodes' flood draws")
+    ap.add_argument("--maps", type=int_range(0, 9), nargs="+", default=list(range(10)),
+                    help="benchmark map indices, 0-9 (default: all 10)")
+    ap.add_argument("--pairs", type=int_range(1, MAX_PAIRS), default=MAX_PAIRS,
+                    help=f"standard pairs per map, 1-{MAX_PAIRS} (default {MAX_PAIRS})")
+    ap.add_argument("--seed", type=SEED, default=0, help="seed of the episodes' flood draws")
     ap.add_argument("--gif", type=Path, help="record the first episode as a GIF")
     ap.add_argument("--json", type=Path, help="write the result as JSON")
     # with --qtable, the sensors and rewards come from the table's own metadata
@@ -47,27 +51,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        sc = scenario_of(args)
-        if args.qtable is not None:
-            learner, meta = load_learner(args.qtable)
-            trained = table_scenario(meta)
-            # the table fixes what it observes (sensors) and what it was trained for (rewards)
-            sc = sc.with_(**{n: getattr(trained, n) for n in names("sensors") + names("rewards")})
-            check_observation(meta, observation_meta(sc.sensor_config()), args.qtable)
+    """Exit status: 0 done, 2 a bad argument, file or OS error (one line), 130 on Ctrl-C
+    (143 on SIGTERM; nothing is written before the end, so nothing is half-written)."""
+    return cli_main(build_parser(), argv, _main,
+                    lambda a: "interrupted: nothing written (evaluate writes only when it is "
+                              "done; re-run the command)")
 
-            def make():
-                return LearnedPolicy(learner)
-            name = f"{meta['learner']} from {args.qtable}"
-        else:
-            def make():
-                return make_policy(args.policy, seed=args.seed)
-            name = {"astar": "a*", "astar-now": "a*-now"}.get(args.policy, args.policy)
-        ev = evaluate(make, sc, maps=args.maps, pairs=args.pairs, seed=args.seed)
-    except (QTableError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+
+def _main(args) -> int:
+    for path, option in ((args.json, "--json"), (args.gif, "--gif")):
+        if path is not None:  # refused now, not after every episode has run
+            check_output_file(path, option)
+    sc = scenario_of(args)
+    if args.qtable is not None:
+        learner, meta = load_learner(args.qtable)
+        try:
+            trained = table_scenario(meta)
+        except (TypeError, ValueError) as exc:
+            raise QTableError(f"{args.qtable}: bad training record in its metadata ({exc})") from None
+        # the table fixes what it observes (sensors) and what it was trained for (rewards)
+        sc = sc.with_(**{n: getattr(trained, n) for n in names("sensors") + names("rewards")})
+        check_observation(meta, observation_meta(sc.sensor_config()), args.qtable)
+
+        def make():
+            return LearnedPolicy(learner)
+        name = f"{meta['learner']} from {args.qtable}"
+    else:
+        def make():
+            return make_policy(args.policy, seed=args.seed)
+        name = {"astar": "a*", "astar-now": "a*-now"}.get(args.policy, args.policy)
+    ev = evaluate(make, sc, maps=args.maps, pairs=args.pairs, seed=args.seed)
     lo, hi = ev.ci95
     print(f"{name} on {sc.size}x{sc.size} {sc.density}, flood {sc.flood_type}: success "
           f"{ev.rate:.1%} (95% CI {lo:.1%}-{hi:.1%}) over {ev.episodes} episodes; {ev.outcomes}")

@@ -13,6 +13,7 @@ import dataclasses
 from typing import Any
 
 from hazard_sim import scenario
+from hazard_sim.generator import PAIRS_PER_MAP
 from hazard_sim.scenario import Scenario
 
 from ..learners import LearnerConfig
@@ -20,6 +21,7 @@ from ..learners import LearnerConfig
 # training plays the benchmark maps given by --maps; a single map index or file is for the
 # world node, the demo and the Gymnasium env
 TRAINING_SKIP = ("map_index", "map_file")
+MAX_PAIRS = PAIRS_PER_MAP  # standard pairs per benchmark map (--pairs, --eval-pairs)
 
 
 def add_scenario_arguments(ap: argparse.ArgumentParser, skip=TRAINING_SKIP, defaults=None) -> None:
@@ -49,8 +51,29 @@ def _add_dataclass(g, cls, default, prefix: str = "") -> None:
         elif "choices" in meta:
             kw["choices"] = tuple(meta["choices"])
         else:
-            kw.update(type=type(value), metavar=type(value).__name__.upper())
+            kw.update(type=_field_type(default, f.name, type(value)),
+                      metavar=type(value).__name__.upper())
         g.add_argument(flag, **kw)
+
+
+def _field_type(default, name: str, kind: type):
+    """An argparse ``type=`` that parses ``kind`` and lets the dataclass validate the value
+    (``replace(default, name=value)``), so ``--alpha 3`` is argparse's one-line
+    ``error: argument --alpha: alpha must be in (0, 1], got 3.0`` (exit 2)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}"
+                                             f", got {text!r}") from None
+        try:
+            dataclasses.replace(default, **{name: value})
+        except (TypeError, ValueError) as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
 
 
 def _build_dataclass(cls, default, args, prefix: str = ""):

@@ -4,7 +4,8 @@
     python -m segway_agent.cli.train --size 64 --flood-type E --iterations 1000 --seed 1 --out runs/x
 
 Re-running with the same ``--out`` resumes from the last checkpoint (``--no-resume`` refuses
-to touch an existing run instead). At the end it evaluates the greedy policy on the standard
+to touch an existing run instead); Ctrl-C (exit 130) or SIGTERM (143) keeps that checkpoint
+and says which iteration it holds. At the end it evaluates the greedy policy on the standard
 pairs and prints the success rate.
 """
 
@@ -15,56 +16,71 @@ import json
 import sys
 from pathlib import Path
 
-from hazard_sim.fileio import atomic_write_text
+from hazard_sim.clierrors import SEED, CliError, check_output_folder, int_range
+from hazard_sim.clierrors import main as cli_main
+from hazard_sim.fileio import atomic_write_text, remove_stale_temporaries
 
 from ..evaluation import evaluate
 from ..learners import LEARNERS
 from ..policies import LearnedPolicy
-from ..qtable import QTableError
+from ..qtable import QTableError, read_meta
 from ..training import DEFAULT_LEARNER, TrainConfig, train
-from .options import add_learner_arguments, add_scenario_arguments, learner_config_of, scenario_of
+from .options import (MAX_PAIRS, add_learner_arguments, add_scenario_arguments,
+                      learner_config_of, scenario_of)
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--maps", type=int, nargs="+", default=list(range(10)),
-                    help="benchmark map indices to train on (default: all 10)")
+    ap.add_argument("--maps", type=int_range(0, 9), nargs="+", default=list(range(10)),
+                    help="benchmark map indices to train on, 0-9 (default: all 10)")
     ap.add_argument("--learner", choices=sorted(LEARNERS), default="double_q")
-    ap.add_argument("--iterations", type=int, default=1000,
+    ap.add_argument("--iterations", type=int_range(1), default=1000,
                     help="iterations, each one episode per map (default 1000, as the report)")
-    ap.add_argument("--epoch", type=int, default=50, help="iterations per epoch (default 50)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--epoch", type=int_range(1), default=50,
+                    help="iterations per epoch (default 50)")
+    ap.add_argument("--seed", type=SEED, default=0)
     ap.add_argument("--out", type=Path, required=True, help="output folder (resumed if it exists)")
-    ap.add_argument("--checkpoint-every", type=int, default=50, help="iterations (default 50)")
+    ap.add_argument("--checkpoint-every", type=int_range(0, note="0 = only at the end"),
+                    default=50, help="iterations between checkpoints (default 50; 0 = only at the end)")
     ap.add_argument("--no-resume", action="store_true", help="refuse to resume an existing run")
-    ap.add_argument("--eval-pairs", type=int, default=100,
-                    help="standard pairs per map for the final greedy evaluation (0 = skip)")
+    ap.add_argument("--eval-pairs", type=int_range(0, MAX_PAIRS, note="0 = skip"), default=100,
+                    help=f"standard pairs per map for the final greedy evaluation, 0-{MAX_PAIRS} "
+                         "(0 = skip; default 100)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     add_scenario_arguments(ap)
     add_learner_arguments(ap, DEFAULT_LEARNER)
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def _interrupted(out: Path, iterations: int) -> str:
+    """What an interrupted run kept, read from the checkpoint on disk."""
+    ck = out / "checkpoint.npz"
     try:
-        cfg = TrainConfig(scenario=scenario_of(args), maps=tuple(args.maps),
-                          iterations=args.iterations, epoch=args.epoch, learner=args.learner,
-                          learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
-        if args.no_resume and (args.out / "config.json").exists():
-            print(f"error: {args.out} already holds a run (drop --no-resume to resume it)",
-                  file=sys.stderr)
-            return 2
-        res = train(cfg, args.out, checkpoint_every=args.checkpoint_every,
-                    resume=not args.no_resume, progress=not args.quiet)
-    except (ValueError, QTableError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: re-run the same command to resume from {args.out}/checkpoint.npz",
-              file=sys.stderr)
-        return 130
+        done = int(read_meta(ck)["training"]["iteration"])
+    except (QTableError, KeyError, TypeError, ValueError):
+        return (f"interrupted before the first checkpoint: nothing kept in {out}; re-running "
+                f"the same command starts over")
+    return (f"interrupted: {ck} holds iteration {done} of {iterations}; re-run the same command "
+            f"to resume from there")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit status: 0 done, 2 a bad argument, file or OS error (one line), 130 on Ctrl-C
+    (143 on SIGTERM) with the last checkpoint kept."""
+    return cli_main(build_parser(), argv, _main, lambda a: _interrupted(a.out, a.iterations))
+
+
+def _main(args) -> int:
+    cfg = TrainConfig(scenario=scenario_of(args), maps=tuple(args.maps),
+                      iterations=args.iterations, epoch=args.epoch, learner=args.learner,
+                      learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
+    check_output_folder(args.out, "--out")
+    if args.no_resume and (args.out / "config.json").exists():
+        raise CliError(f"{args.out} already holds a run (drop --no-resume to resume it)")
+    remove_stale_temporaries(args.out)
+    res = train(cfg, args.out, checkpoint_every=args.checkpoint_every,
+                resume=not args.no_resume, progress=not args.quiet)
     print(f"trained {cfg.learner} on {cfg.size}x{cfg.size} {cfg.density} flood {cfg.flood}: "
           f"{len(res.successes)} episodes, last epoch success {res.final_epoch_success:.1%}, "
           f"{res.learner.n_states} states")

@@ -1,0 +1,212 @@
+"""One error path for the command-line tools (``python -m hazard_sim``, ``train``, ``evaluate``,
+``benchmark``).
+
+Every *expected* failure prints one line and exits with a status a script can test:
+
+* a bad argument: argparse's own ``prog: error: argument --pairs: ...`` and exit 2 (the
+  ``type=`` validators below name the option through argparse);
+* a bad file, a bad value found later, an OS error (a folder given as a file, permission
+  denied, a full disk, ...): ``error: <path>: <what is wrong>`` and exit 2;
+* an interruption: Ctrl-C (SIGINT) exits 130 and SIGTERM 143 (128 + the signal number, the
+  shell's convention), after the tool has said what it kept and how to resume.
+
+Anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import math
+import os
+import signal
+import sys
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
+EXIT_ERROR = 2
+EXIT_SIGINT = 128 + signal.SIGINT    # 130
+EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
+
+
+class CliError(Exception):
+    """An expected failure with a message for the user (printed as ``error: <message>``)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so the same clean-up runs."""
+
+
+def exit_status(exc: KeyboardInterrupt) -> int:
+    """130 for Ctrl-C, 143 for SIGTERM."""
+    return EXIT_SIGTERM if isinstance(exc, Terminated) else EXIT_SIGINT
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """While inside, SIGTERM raises :class:`Terminated` (a ``KeyboardInterrupt``) in the main
+    thread, so ``kill <pid>`` stops a tool as cleanly as Ctrl-C. Outside the main thread it does
+    nothing (signal handlers can only be set there)."""
+    try:
+        old = signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+_OS_REASONS = {
+    errno.ENOENT: "no such file or folder",
+    errno.EISDIR: "is a folder, not a file",
+    errno.ENOTDIR: "not a folder (a file is in the way)",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EROFS: "read-only file system",
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EEXIST: "already exists",
+    errno.ENAMETOOLONG: "file name too long",
+}
+
+
+def os_error_message(exc: OSError) -> str:
+    """``<path>: <reason>`` for an OS error (the path is the one the OS call was given)."""
+    reason = _OS_REASONS.get(exc.errno) or exc.strerror or str(exc)
+    name = exc.filename if exc.filename is not None else None
+    if name is None:
+        return reason
+    extra = f" -> {exc.filename2}" if getattr(exc, "filename2", None) else ""
+    return f"{os.fsdecode(name)}{extra}: {reason}"
+
+
+def error_message(exc: BaseException) -> str | None:
+    """The one-line message of an expected failure, or ``None`` for a bug (keep the traceback).
+    Expected: :class:`CliError`, ``ValueError`` (bad values, ``MapFormatError``, ``QTableError``
+    are ``ValueError`` s) and ``OSError``."""
+    if isinstance(exc, OSError):
+        return os_error_message(exc)
+    if isinstance(exc, (CliError, ValueError)):
+        return " ".join(str(exc).split()) or type(exc).__name__
+    return None
+
+
+def run(body: Callable[[], int], on_interrupt: Callable[[], str] | None = None) -> int:
+    """Run a tool's body with the one error path: returns the body's status, 2 with one line
+    for an expected failure, 130 / 143 on Ctrl-C / SIGTERM (after printing ``on_interrupt()``,
+    which says what was kept and how to resume)."""
+    try:
+        with sigterm_as_interrupt():
+            return body()
+    except KeyboardInterrupt as exc:
+        note = on_interrupt() if on_interrupt is not None else "interrupted"
+        print(f"\n{note}", file=sys.stderr)
+        return exit_status(exc)
+    except BrokenPipeError:  # `tool | head`: the reader left; not an error of ours
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the flush at exit
+        except OSError:  # pragma: no cover
+            pass
+        return 0
+    except Exception as exc:  # noqa: BLE001 - sorted into expected (one line) and bugs below
+        msg = error_message(exc)
+        if msg is None:
+            raise
+        print(f"error: {msg}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+def check_output_folder(path, option: str) -> None:
+    """Refuse, before any work, an output folder that is a file or lies under a file."""
+    from pathlib import Path
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise CliError(f"{option} {path}: {p} is a file, not a folder")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise CliError(f"{option} {path}: {p} is not writable (permission denied)")
+            return
+
+
+def check_output_file(path, option: str) -> None:
+    """Refuse, before any work, an output file that is a folder or whose folder cannot be
+    made or written."""
+    from pathlib import Path
+    path = Path(path)
+    if path.is_dir():
+        raise CliError(f"{option} {path}: is a folder; give a file name")
+    check_output_folder(path.parent, option)
+
+
+def main(parser: argparse.ArgumentParser, argv: list[str] | None,
+         body: Callable[[argparse.Namespace], int],
+         on_interrupt: Callable[[argparse.Namespace], str] | None = None) -> int:
+    """A tool's ``main``: parse ``argv`` (a bad argument is argparse's one line, returned as 2;
+    ``--help`` returns 0), then :func:`run` ``body(args)``. Always returns the exit status."""
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_ERROR)
+    return run(lambda: body(args), None if on_interrupt is None else lambda: on_interrupt(args))
+
+
+# --- argparse type= validators (argparse prefixes "argument --name: ") -------------------------
+def _describe_range(what: str, low, high) -> str:
+    if low is not None and high is not None:
+        return f"{what} in [{low}, {high}]"
+    if low is not None:
+        return f"{what} >= {low}"
+    if high is not None:
+        return f"{what} <= {high}"
+    return what
+
+
+def int_range(low: int | None = None, high: int | None = None, note: str = "") -> Callable:
+    """An argparse ``type=`` that accepts an integer in ``[low, high]`` (either end open with
+    ``None``); otherwise argparse prints ``error: argument --x: expected an integer ..., got 'v'``
+    and exits 2. ``note`` is appended to the message (e.g. what 0 means)."""
+    want = _describe_range("an integer", low, high) + (f" ({note})" if note else "")
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        return value
+
+    parse.__name__ = "int"
+    return parse
+
+
+def float_range(low: float | None = None, high: float | None = None,
+                low_open: bool = False) -> Callable:
+    """An argparse ``type=`` for a finite number in ``[low, high]`` (``(low, high]`` with
+    ``low_open``)."""
+    want = _describe_range("a finite number", low, high)
+    if low_open and low is not None:
+        want = want.replace(f">= {low}", f"> {low}").replace(f"[{low},", f"({low},")
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        bad_low = low is not None and (value <= low if low_open else value < low)
+        if not math.isfinite(value) or bad_low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        return value
+
+    parse.__name__ = "float"
+    return parse
+
+
+SEED = int_range(0)  # every seed of the project (numpy SeedSequence wants >= 0)
