@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import render, scenario
-from .clierrors import SEED, float_range, int_range
+from .clierrors import SEED, check_output_file, check_output_folder, float_range, int_range
 from .clierrors import main as cli_main
 from .floods import FLOOD_TYPES, FloodConfig
 from .generator import benchmark_map, generate_map
@@ -43,6 +43,8 @@ def _flood(args) -> FloodConfig:
 
 
 def cmd_generate(args) -> int:
+    if args.output:
+        check_output_file(args.output, "-o")
     if args.benchmark:
         gmap = benchmark_map(args.size, args.density, args.map_index).map
     else:
@@ -67,6 +69,10 @@ def cmd_show(args) -> int:
 
 
 def cmd_replay(args) -> int:
+    if args.gif:
+        check_output_file(args.gif, "--gif")
+    if args.frames:
+        check_output_folder(args.frames, "--frames")
     gmap = _load_map(args)
     world = HazardWorld(gmap, _flood(args), max_steps=args.max_steps or None)
     rng = np.random.default_rng(args.seed)
@@ -87,6 +93,7 @@ def cmd_replay(args) -> int:
 def cmd_figure(args) -> int:
     from PIL import Image, ImageDraw
 
+    check_output_file(args.output, "-o")
     gmap = _load_map(args)
     cell = max(2, 256 // max(gmap.width, gmap.height))
     rows = []

@@ -41,7 +41,7 @@ from hazard_sim.scenario import check as scenario_check
 from hazard_sim.sensors import SensorConfig
 from hazard_sim.world import N_ACTIONS
 
-from .learners import LEARNERS, LearnerConfig, TabularLearner
+from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner
 
 FORMAT = "hazard-relocation-qtable"
 VERSION = 1
@@ -154,15 +154,34 @@ def _header(z, name: str, path) -> tuple[tuple, np.dtype]:
     if entry not in z.zip.namelist():
         raise QTableError(f"{path}: member {name!r} is not a NumPy array")
     fmt = np.lib.format
-    with z.zip.open(entry) as fh:
-        version = fmt.read_magic(fh)
-        if version == (1, 0):
-            shape, _, dtype = fmt.read_array_header_1_0(fh)
-        elif version == (2, 0):
-            shape, _, dtype = fmt.read_array_header_2_0(fh)
-        else:
-            raise QTableError(f"{path}: member {name!r}: unsupported .npy version {version}")
+    try:
+        with z.zip.open(entry) as fh:
+            version = fmt.read_magic(fh)
+            if version == (1, 0):
+                shape, _, dtype = fmt.read_array_header_1_0(fh)
+            elif version == (2, 0):
+                shape, _, dtype = fmt.read_array_header_2_0(fh)
+            else:
+                raise QTableError(f"{path}: member {name!r}: unsupported .npy version {version}")
+    except QTableError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - numpy's header parser raises SyntaxError,
+        # tokenize.TokenError, ValueError, ... on garbage; all mean the same here
+        raise QTableError(f"{path}: member {name!r} is corrupt ({type(exc).__name__}: {exc})") from None
     return shape, dtype
+
+
+def _load_member(z, name: str, path) -> np.ndarray:
+    """``z[name]`` after :func:`_header` has vetted it; any failure reading it is corruption."""
+    try:
+        arr = z[name]
+    except MemoryError:
+        raise QTableError(f"{path}: member {name!r} is too large to load") from None
+    except Exception as exc:  # noqa: BLE001 - zlib.error, BadZipFile (CRC), EOFError, ...
+        raise QTableError(f"{path}: member {name!r} is corrupt ({type(exc).__name__}: {exc})") from None
+    if not isinstance(arr, np.ndarray):  # pragma: no cover - _header checked it is an .npy
+        raise QTableError(f"{path}: member {name!r} is not a NumPy array")
+    return arr
 
 
 def _array(z, name: str, path, kind: str, shape: tuple) -> np.ndarray:
@@ -182,7 +201,9 @@ def _array(z, name: str, path, kind: str, shape: tuple) -> np.ndarray:
     n = math.prod(got_shape)
     if n > MAX_STATES * max(MAX_ACTIONS, 8):
         raise QTableError(f"{path}: {name!r} is too large ({n} values)")
-    arr = z[name]
+    arr = _load_member(z, name, path)
+    if arr.shape != tuple(got_shape) or arr.dtype != dtype:  # pragma: no cover - same header
+        raise QTableError(f"{path}: member {name!r} is corrupt")
     if arr.dtype.byteorder not in ("=", "|", "<" if np.little_endian else ">"):
         arr = arr.astype(arr.dtype.newbyteorder("="))
     return arr
@@ -195,7 +216,7 @@ def _meta(z, path) -> dict:
     if dtype != np.uint8 or len(shape) != 1 or shape[0] > MAX_META_BYTES:
         raise QTableError(f"{path}: corrupt Q-table metadata (not UTF-8 JSON bytes)")
     try:
-        meta = json.loads(bytes(z["meta"]).decode("utf-8"))
+        meta = json.loads(bytes(_load_member(z, "meta", path)).decode("utf-8"))
     except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise QTableError(f"{path}: corrupt Q-table metadata ({exc})") from None
     if not isinstance(meta, dict):
@@ -337,6 +358,9 @@ def _load(z, path, expect_observation, expect_learner):
         config = LearnerConfig.from_dict(meta["config"])
     except (TypeError, ValueError, AttributeError) as exc:
         raise QTableError(f"{path}: bad learner configuration ({exc})") from None
+    if not isinstance(config.epsilon, EpsilonSchedule):
+        raise QTableError(f"{path}: bad learner configuration (epsilon must be an object, got "
+                          f"{config.epsilon!r})")
     n_actions = meta["n_actions"]
     learner = LEARNERS[meta["learner"]](n_actions, config, seed=0)
     states = _states(z, meta, path)
