@@ -289,3 +289,18 @@ def test_train_stops_on_ctrl_c_and_says_which_checkpoint_it_kept(tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err, err
     done = read_meta(out / "checkpoint.npz")["training"]["iteration"]
     assert f"checkpoint.npz holds iteration {done} of 1000000; re-run the same command" in err
+
+
+def test_benchmark_refuses_a_bad_report_file_before_any_work(tmp_path, capsys):
+    bench = _cli("benchmark")
+    argv = ["--sizes", "16", "--densities", "sparse", "--floods", "A", "--methods", "random",
+            "--pairs", "1", "--workers", "1", "--quiet", "--out", str(tmp_path / "out")]
+    assert bench(argv + ["--reported", str(tmp_path / "missing.csv")]) == 2
+    _one_line_error(capsys, f"error: --reported {tmp_path / 'missing.csv'}: no such file")
+    assert bench(argv + ["--reported", str(tmp_path)]) == 2
+    _one_line_error(capsys, f"error: {tmp_path}: is a folder, not a file")
+    bad = tmp_path / "rep.csv"
+    bad.write_text("size,density,flood,reported_success,kind,report_says\n32,sparse,A,abc,x,y\n")
+    assert bench(argv + ["--reported", str(bad)]) == 2
+    _one_line_error(capsys, f"error: {bad}: not a report success-rate table")
+    assert not (tmp_path / "out" / "cells").exists() or not list((tmp_path / "out" / "cells").iterdir())

@@ -371,6 +371,14 @@ def _main(args, state: dict) -> int:
             base.scenario.with_(size=size, flood_type=flood)
     out = args.out
     check_output_folder(out, "--out")
+    if args.reported is not None and not args.reported.exists():
+        raise CliError(f"--reported {args.reported}: no such file")
+    reported_file = args.reported or default_reported()
+    try:  # read now: a bad file is refused before the work, not after it
+        reported = load_reported(reported_file)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise CliError(f"{reported_file}: not a report success-rate table (size, density, "
+                       f"flood, reported_success, kind, report_says): {exc!r}") from None
     (out / "cells").mkdir(parents=True, exist_ok=True)
     for folder in (out, out / "cells"):
         remove_stale_temporaries(folder)
@@ -413,7 +421,6 @@ def _main(args, state: dict) -> int:
             "task_seconds": sum(r["row"]["seconds"] for r in results),
             "train": base.to_dict()}
     atomic_write_text(out / "benchmark.json", json.dumps(meta, indent=1) + "\n")
-    reported = load_reported(args.reported or default_reported())
     for p in write_outputs(out, results, meta, reported):
         print(f"wrote {p}")
     print(f"done in {wall:.0f} s wall ({meta['task_seconds']:.0f} s of work on {args.workers} workers)")
