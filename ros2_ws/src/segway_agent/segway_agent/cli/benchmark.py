@@ -299,16 +299,21 @@ def _stop_pool(pool: ProcessPoolExecutor, futures) -> None:
 def _run_pool(todo: list[dict], workers: int, finished) -> None:
     """Run ``todo`` on ``workers`` spawned processes, calling ``finished`` with each result.
     Any exception (Ctrl-C, SIGTERM, a failed task) stops the pool promptly."""
-    # the workers start with SIGINT ignored (inherited through spawn's exec, so also during
-    # their start-up); the driver's own handler is back as soon as they are submitted
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    pool, futures = None, {}
     try:
-        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                                   initializer=_ignore_sigint)
-        futures = {pool.submit(run_task, t): t for t in todo}
-    finally:
-        signal.signal(signal.SIGINT, old)
-    try:
+        # The workers must not take Ctrl-C from their first instruction on (a SIGINT to the
+        # process group during their start-up would print tracebacks): they are spawned while
+        # SIGINT is ignored here, which exec passes on (Python then leaves it ignored), and the
+        # initializer keeps it so. The price: a Ctrl-C in the few milliseconds of spawning is
+        # dropped (blocking it instead does not help: numpy's BLAS threads would take it).
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                       initializer=_ignore_sigint)
+            for t in todo:
+                futures[pool.submit(run_task, t)] = t
+        finally:
+            signal.signal(signal.SIGINT, old)
         for f in as_completed(futures):
             t = futures[f]
             try:
@@ -323,7 +328,8 @@ def _run_pool(todo: list[dict], workers: int, finished) -> None:
                                f"{msg}") from None
             finished(res)
     except BaseException:
-        _stop_pool(pool, futures)
+        if pool is not None:
+            _stop_pool(pool, futures)
         raise
     pool.shutdown(wait=True)
 
