@@ -304,3 +304,20 @@ def test_benchmark_refuses_a_bad_report_file_before_any_work(tmp_path, capsys):
     assert bench(argv + ["--reported", str(bad)]) == 2
     _one_line_error(capsys, f"error: {bad}: not a report success-rate table")
     assert not (tmp_path / "out" / "cells").exists() or not list((tmp_path / "out" / "cells").iterdir())
+
+
+def test_every_numeric_setting_is_checked_at_parse_time():
+    import argparse
+    from hazard_sim.scenario import SETTINGS, arg_type
+    for name, s in SETTINGS.items():
+        parse = arg_type(name)
+        if s.kind is str:
+            assert parse("x") == "x" if s.choices is None else True
+            continue
+        if s.kind is bool:
+            assert parse("true") is True and parse("0") is False
+            continue
+        assert parse(str(s.default)) == s.default
+        for bad in (str(s.low - 1), str(s.high * 2 + 1), "nan", "abc"):
+            with pytest.raises(argparse.ArgumentTypeError, match="must be"):
+                parse(bad)
