@@ -276,7 +276,8 @@ def test_benchmark_stops_on_a_signal_keeps_finished_tasks_and_resumes(tmp_path, 
     assert again.returncode == 130 and "Traceback" not in err2, err2
 
 
-def test_train_stops_on_ctrl_c_and_says_which_checkpoint_it_kept(tmp_path):
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_train_stops_on_a_signal_and_says_which_checkpoint_it_kept(tmp_path, sig, status):
     from segway_agent.qtable import read_meta
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "segway_agent.cli.train", "--size", "16", "--maps", "0",
@@ -284,9 +285,9 @@ def test_train_stops_on_ctrl_c_and_says_which_checkpoint_it_kept(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env(), start_new_session=True)
     _wait_for(lambda: (out / "checkpoint.npz").exists(), proc)
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, sig)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert proc.returncode == status and "Traceback" not in err, err
     done = read_meta(out / "checkpoint.npz")["training"]["iteration"]
     assert f"checkpoint.npz holds iteration {done} of 1000000; re-run the same command" in err
 
@@ -321,3 +322,19 @@ def test_every_numeric_setting_is_checked_at_parse_time():
         for bad in (str(s.low - 1), str(s.high * 2 + 1), "nan", "abc"):
             with pytest.raises(argparse.ArgumentTypeError, match="must be"):
                 parse(bad)
+
+
+def test_evaluate_stops_on_ctrl_c_and_writes_nothing(tmp_path):
+    out = tmp_path / "ev.json"
+    cmd = [sys.executable, "-c", "import sys; from segway_agent.cli.evaluate import main; "
+           "print('go', flush=True); sys.exit(main(sys.argv[1:]))",
+           "--policy", "astar", "--size", "128", "--pairs", "100", "--json", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(), start_new_session=True)
+    assert proc.stdout.readline().strip() == "go"
+    import time
+    time.sleep(0.5)  # inside main: 1000 A* episodes on 128x128 take minutes
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert "interrupted: nothing written" in err and not out.exists()
