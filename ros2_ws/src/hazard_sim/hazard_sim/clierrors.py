@@ -58,6 +58,20 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
+@contextmanager
+def sigint_ignored() -> Iterator[None]:
+    """Ignore Ctrl-C while inside (clean-up that must finish; it should be short)."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _raise_terminated(signum, frame) -> None:
     raise Terminated()
 
@@ -105,8 +119,9 @@ def run(body: Callable[[], int], on_interrupt: Callable[[], str] | None = None) 
         with sigterm_as_interrupt():
             return body()
     except KeyboardInterrupt as exc:
-        note = on_interrupt() if on_interrupt is not None else "interrupted"
-        print(f"\n{note}", file=sys.stderr)
+        with sigint_ignored():  # a second Ctrl-C must not cut the report short
+            note = on_interrupt() if on_interrupt is not None else "interrupted"
+            print(f"\n{note}", file=sys.stderr)
         return exit_status(exc)
     except BrokenPipeError:  # `tool | head`: the reader left; not an error of ours
         try:

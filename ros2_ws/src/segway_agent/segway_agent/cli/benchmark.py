@@ -40,7 +40,8 @@ from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
 
-from hazard_sim.clierrors import SEED, CliError, check_output_folder, error_message, int_range
+from hazard_sim.clierrors import (SEED, CliError, check_output_folder, error_message, int_range,
+                                  sigint_ignored)
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import BENCHMARK_SIZES
@@ -329,7 +330,8 @@ def _run_pool(todo: list[dict], workers: int, finished) -> None:
             finished(res)
     except BaseException:
         if pool is not None:
-            _stop_pool(pool, futures)
+            with sigint_ignored():  # pressing Ctrl-C again must not leave workers behind
+                _stop_pool(pool, futures)
         raise
     pool.shutdown(wait=True)
 
