@@ -26,8 +26,11 @@ from __future__ import annotations
 import os
 import signal
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from typing import Any, Callable, Iterator, Sequence
+
+from hazard_sim.clierrors import sigint_ignored
 
 BACKENDS = ("process", "ray")
 
@@ -95,19 +98,33 @@ class ProcessPoolBackend(Backend):
     def __init__(self, workers: int = 2) -> None:
         super().__init__(workers)
         self._pool: ProcessPoolExecutor | None = None
+        self._futures: dict = {}
 
     def imap(self, fn, tasks):
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"),
-                                         initializer=_ignore_sigint)
-        futures = {self._pool.submit(fn, t): i for i, t in enumerate(tasks)}
-        pending = set(futures)
+        # The workers must not take Ctrl-C from their first instruction on (a SIGINT to the
+        # process group during their start-up would print tracebacks): they are spawned while
+        # SIGINT is ignored here, which exec passes on, and the initializer keeps it so. The
+        # price: a Ctrl-C in the few milliseconds of spawning is dropped.
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"),
+                                             initializer=_ignore_sigint)
+            self._futures = {self._pool.submit(fn, t): i for i, t in enumerate(tasks)}
+        finally:
+            signal.signal(signal.SIGINT, old)
+        pending = set(self._futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in sorted(done, key=futures.__getitem__):
-                exc = f.exception()
-                if exc is not None:
-                    raise TaskFailed(futures[f], exc) from exc
-                yield futures[f], f.result()
+            for f in sorted(done, key=self._futures.__getitem__):
+                i = self._futures[f]
+                try:
+                    result = f.result()
+                except BrokenProcessPool:
+                    raise TaskFailed(i, RuntimeError("a worker process died (killed, or out "
+                                                     "of memory?)")) from None
+                except Exception as exc:  # noqa: BLE001 - re-raised as TaskFailed
+                    raise TaskFailed(i, exc) from exc
+                yield i, result
 
     def close(self, cancel: bool = False) -> None:
         pool, self._pool = self._pool, None
@@ -116,13 +133,19 @@ class ProcessPoolBackend(Backend):
         if not cancel:
             pool.shutdown(wait=True)
             return
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:  # running tasks: stop them now (their checkpoints stay resumable)
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=5)
+        with sigint_ignored():  # pressing Ctrl-C again must not leave workers behind
+            for f in self._futures:
+                f.cancel()
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            for p in procs:  # running tasks stop now (their checkpoints stay resumable)
+                if p.is_alive():
+                    p.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            for p in procs:
+                p.join(5)
+                if p.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
+                    p.kill()
+                    p.join(5)
 
 
 def _call(fn, task):
@@ -183,16 +206,17 @@ class RayBackend(Backend):
 
     def close(self, cancel: bool = False) -> None:
         ray = self.ray
-        if cancel:
-            for ref in self._pending:
-                try:
-                    ray.cancel(ref, force=True)
-                except Exception:  # noqa: BLE001 - already finished or gone
-                    pass
-        self._pending = []
-        if self._started:
-            ray.shutdown()
-            self._started = False
+        with sigint_ignored():  # a second Ctrl-C must not leave Ray workers behind
+            if cancel:
+                for ref in self._pending:
+                    try:
+                        ray.cancel(ref, force=True)
+                    except Exception:  # noqa: BLE001 - already finished or gone
+                        pass
+            self._pending = []
+            if self._started:
+                ray.shutdown()
+                self._started = False
 
 
 def make_backend(name: str, workers: int, address: str | None = None) -> Backend:
