@@ -1,4 +1,5 @@
-# The state of the world's episode. Published latched on reset and when the episode ends.
+# The state of the world's episode. Published latched on reset, when the world starts ticking
+# (reason says while it waits for its controller) and when the episode ends.
 
 uint8 RUNNING=0
 uint8 SUCCEEDED=1    # the robot stands on a safe-zone cell
@@ -8,6 +9,8 @@ uint8 TIMED_OUT=3    # the step limit passed
 std_msgs/Header header
 uint8 status
 uint32 episode       # episode counter of this world (1 for the first)
+string run_id        # this world process's run (a UUID): (run_id, episode) names an episode
+                     # across world restarts
 uint32 tick          # [ticks] ticks elapsed
 uint32 max_steps     # [ticks] the episode's step limit
 uint32 start_x       # [cells] start cell, x = column from the west edge

@@ -7,6 +7,7 @@ uint32 NEVER=4294967295   # the cell never floods (obstacle, safe zone, or out o
 
 std_msgs/Header header
 uint32 episode
+string run_id             # the world's run (see EpisodeOutcome.run_id)
 uint32 width              # [cells]
 uint32 height             # [cells]
 uint32[] arrival          # [ticks] width * height, row-major, north first

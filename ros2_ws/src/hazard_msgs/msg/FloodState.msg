@@ -2,6 +2,7 @@
 
 std_msgs/Header header
 uint32 episode
+string run_id             # the world's run (see EpisodeOutcome.run_id)
 uint32 tick               # [ticks] ticks since the episode's reset
 string flood_type         # A central ping, B top-right ping, C bottom-right ping, D linear front, E random pings
 string spread             # euclidean (water passes under obstacles) or geodesic (flows around them)

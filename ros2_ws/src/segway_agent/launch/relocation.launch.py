@@ -1,68 +1,140 @@
 """Start the hazard-relocation graph: world, observation station and agent.
 
     ros2 launch segway_agent relocation.launch.py
-    ros2 launch segway_agent relocation.launch.py flood_type:=E size:=64 density:=dense seed:=3
+    ros2 launch segway_agent relocation.launch.py flood_type:=E flood_speed:=0.5 size:=64 seed:=3
     ros2 launch segway_agent relocation.launch.py namespace:=robot1 lockstep:=true
+    ros2 launch segway_agent relocation.launch.py params_file:=my.yaml use_rviz:=true
+    ros2 launch segway_agent relocation.launch.py --show-args        # every argument
 
-Then fail and restore the sensors by hand (add the namespace if you gave one):
+Every parameter of the three nodes is a launch argument of the same name (the agent's ``seed``
+is ``agent_seed``), derived from the nodes' declarations (segway_agent.nodes.declarations, which
+takes the scenario settings from hazard_sim.scenario). An argument left empty keeps the value of
+``params_file`` (default: the installed config/relocation.yaml, every parameter at its node's
+default). An unknown argument stops the launch naming it; a node that exits (a bad value, a
+crash) ends the launch. ``use_sim_time:=true`` makes the world publish /clock and every node use
+it. Then fail and restore the sensors by hand (add the namespace if you gave one):
 
     ros2 topic pub --once /sensor_failure hazard_msgs/msg/SensorFailure "{failed: true}"
     ros2 topic pub --once /sensor_failure hazard_msgs/msg/SensorFailure "{failed: false}"
-
-The agent's phase is on /phase (latched); RViz shows /map, /flood and /safe_zone
-(nav_msgs/OccupancyGrid, frame "map") and /pose.
 """
 
+import difflib
+import os
+
+from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.actions import (DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable,
+                            Shutdown)
 from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 
-# argument: (default, type, description); each becomes the parameter of the same name. The
-# agent gets the station's arguments too: its Q-tables must match the station vector.
-WORLD_ARGS = {
-    "size": ("32", int, "benchmark map side [cells]"),
-    "density": ("sparse", str, "sparse or dense"),
-    "map_index": ("0", int, "benchmark map 0-9"),
-    "map_file": ("", str, "a .map file instead of a benchmark map"),
-    "flood_type": ("A", str, "A central, B top-right, C bottom-right ping, D linear front, E random pings"),
-    "spread": ("euclidean", str, "euclidean or geodesic"),
-    "seed": ("0", int, "seed of the flood and the start/safe pair"),
-    "pair_index": ("0", int, "standard (start, safe point) pair 0-99, -1 = from the seed"),
-    "lockstep": ("false", bool, "one tick per agent command instead of real time"),
-    "tick_rate": ("5.0", float, "real-time ticks per second [Hz]"),
-    "max_steps": ("0", int, "episode step limit [ticks], 0 = 2 * (width + height)"),
-    "publish_clock": ("false", bool, "publish /clock"),
+from segway_agent.nodes.declarations import GRAPH
+
+SHARE = get_package_share_directory("segway_agent")
+PACKAGES = {"world": "hazard_sim", "station": "hazard_sim", "agent": "segway_agent"}
+RVIZ_TOPICS = ("map", "flood", "safe_zone", "pose", "goal", "trail", "plan", "phase")
+
+
+def _argument_names():
+    """``{launch argument: (node, setting)}``; a name two nodes share is ``<node>_<name>`` for
+    all but the world."""
+    seen, out = set(), {}
+    for node, settings in GRAPH.items():
+        for s in settings:
+            arg = s.name if s.name not in seen else f"{node}_{s.name}"
+            seen.add(s.name)
+            out[arg] = (node, s)
+    return out
+
+
+ARGUMENTS = _argument_names()
+OWN = {
+    "namespace": ("", "namespace of the nodes and their topics (e.g. robot1)"),
+    "params_file": (os.path.join(SHARE, "config", "relocation.yaml"),
+                    "ROS 2 params file for all three nodes; arguments given here override it"),
+    "use_sim_time": ("false", "every node on /clock, which the world publishes (tick / tick_rate)"),
+    "use_rviz": ("false", "also start RViz with the installed config (needs rviz2)"),
 }
-STATION_ARGS = {"regions": ("2", int, "station regions per side"),
-                "forecast": ("8", int, "station forecast horizon [ticks]")}
-AGENT_ARGS = {"qtable": ("", str, "Q-table file for the Insurance phase ('' = the shipped one)"),
-              "boarding_ticks": ("0", int, "ticks to take the passenger aboard")}
 
 
-def _params(spec):
-    return {name: ParameterValue(LaunchConfiguration(name), value_type=typ)
-            for name, (_, typ, _) in spec.items()}
+def _bool(arg, text):
+    low = text.strip().lower()
+    if low not in ("true", "false", "1", "0"):
+        raise RuntimeError(f"launch argument {arg} must be true or false, got {text!r}")
+    return low in ("true", "1")
+
+
+def _convert(arg, setting, text):
+    """The launch argument's text as the parameter's type, checked against its declaration."""
+    kind = setting.kind
+    if kind is bool:
+        value = _bool(arg, text)
+    elif kind is str:
+        value = text
+    else:
+        try:
+            value = int(text) if kind is int else float(text)
+        except ValueError:
+            want = "an integer" if kind is int else "a number"
+            raise RuntimeError(f"launch argument {arg} must be {want}, got {text!r}") from None
+    try:
+        return setting.check(value, where=arg)
+    except ValueError as exc:
+        raise RuntimeError(f"launch argument {exc}") from None
+
+
+def _setup(context):
+    given = context.launch_configurations
+    unknown = sorted(set(given) - set(ARGUMENTS) - set(OWN))
+    if unknown:
+        hints = []
+        for u in unknown:
+            close = difflib.get_close_matches(u, list(ARGUMENTS) + list(OWN), n=1)
+            hints.append(f"{u!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        raise RuntimeError(f"unknown launch argument(s): {', '.join(hints)}; "
+                           f"see: ros2 launch segway_agent relocation.launch.py --show-args")
+    overrides = {node: {} for node in GRAPH}
+    for arg, (node, s) in ARGUMENTS.items():
+        text = given.get(arg, "")
+        if text != "":
+            overrides[node][s.name] = _convert(arg, s, text)
+    sim_time = _bool("use_sim_time", given["use_sim_time"])
+    if sim_time:
+        overrides["world"].setdefault("publish_clock", True)
+    ns = given["namespace"]
+    params_file = given["params_file"]
+    if not os.path.isfile(params_file):
+        raise RuntimeError(f"params_file {params_file!r}: no such file")
+    actions = []
+    for node in GRAPH:
+        actions.append(Node(
+            package=PACKAGES[node], executable=node, name=node, namespace=ns, output="screen",
+            parameters=[params_file, {**overrides[node], "use_sim_time": sim_time}],
+            on_exit=Shutdown(reason=f"the {node} node exited")))
+    if _bool("use_rviz", given["use_rviz"]):
+        prefix = "/" + ns.strip("/") if ns.strip("/") else ""
+        actions.append(Node(
+            package="rviz2", executable="rviz2", name="rviz2", namespace=ns, output="log",
+            arguments=["-d", os.path.join(SHARE, "rviz", "relocation.rviz")],
+            parameters=[{"use_sim_time": sim_time}],
+            remappings=[(f"/{t}", f"{prefix}/{t}") for t in RVIZ_TOPICS] if prefix else []))
+    return actions
 
 
 def generate_launch_description():
-    args = [DeclareLaunchArgument(name, default_value=default, description=desc)
-            for spec in (WORLD_ARGS, STATION_ARGS, AGENT_ARGS)
-            for name, (default, _, desc) in spec.items()]
-    args.append(DeclareLaunchArgument("namespace", default_value="",
-                                      description="namespace of the three nodes and their topics"))
-    ns = LaunchConfiguration("namespace")
+    args = []
+    for arg, (node, s) in ARGUMENTS.items():
+        default = s.default if not isinstance(s.default, bool) else str(s.default).lower()
+        args.append(DeclareLaunchArgument(
+            arg, default_value="",
+            description=f"{node}: {s.describe()} (node default {default!r}; empty = from params_file)"))
+    args += [DeclareLaunchArgument(name, default_value=d, description=desc)
+             for name, (d, desc) in OWN.items()]
     return LaunchDescription([
         # DDS stays on this machine unless the caller already chose otherwise
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                EnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                    default_value="LOCALHOST")),
         *args,
-        Node(package="hazard_sim", executable="world", name="world", namespace=ns,
-             output="screen", parameters=[_params(WORLD_ARGS)]),
-        Node(package="hazard_sim", executable="station", name="station", namespace=ns,
-             output="screen", parameters=[_params(STATION_ARGS)]),
-        Node(package="segway_agent", executable="agent", name="agent", namespace=ns,
-             output="screen", parameters=[_params({**AGENT_ARGS, **STATION_ARGS})]),
+        OpaqueFunction(function=_setup),
     ])

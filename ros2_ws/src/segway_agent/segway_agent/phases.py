@@ -13,11 +13,16 @@
   station vector only. A failure during PERCEPTION is remembered: the robot leaves PERCEPTION
   straight into INSURANCE.
 
+The sensors belong to the robot, not to an episode: a failure (or restore) that arrives after an
+episode ended is remembered too, and ``reset(keep_sensors=True)`` starts the next episode with
+it. ``history`` keeps the last :data:`HISTORY` transitions only.
+
 Each change is a :class:`Transition` with its reason; the ROS node publishes and logs them.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -44,6 +49,9 @@ class Transition:
     tick: int
 
 
+HISTORY = 1000  # transitions kept in PhaseMachine.history (a long failure storm stays bounded)
+
+
 class PhaseMachine:
     def __init__(self, boarding_ticks: int = 0) -> None:
         if not isinstance(boarding_ticks, int) or boarding_ticks < 0:
@@ -51,11 +59,14 @@ class PhaseMachine:
         self.boarding_ticks = boarding_ticks
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, keep_sensors: bool = False) -> None:
+        """A new episode: back to PERCEPTION. ``keep_sensors``: the sensors stay as they are
+        (failed or not); otherwise they work again."""
         self.phase = Phase.PERCEPTION
-        self.sensors_failed = False
+        if not keep_sensors:
+            self.sensors_failed = False
         self.signal_tick: int | None = None
-        self.history: list[Transition] = []
+        self.history: deque[Transition] = deque(maxlen=HISTORY)
 
     def _go(self, phase: Phase, reason: str, tick: int) -> Transition:
         t = Transition(phase, self.phase, reason, tick)
@@ -81,9 +92,11 @@ class PhaseMachine:
         return self._go(Phase.ACTION, why, tick)
 
     def on_sensor_failure(self, failed: bool, tick: int, reason: str = "") -> Transition | None:
+        """Sensors fail (``failed``) or come back; the transition it causes, if any. In a
+        terminal phase it is only remembered (for the next episode)."""
+        self.sensors_failed = failed
         if self.phase.terminal:
             return None
-        self.sensors_failed = failed
         note = f": {reason}" if reason else ""
         if failed and self.phase == Phase.ACTION:
             return self._go(Phase.INSURANCE, "sensor failure" + note, tick)

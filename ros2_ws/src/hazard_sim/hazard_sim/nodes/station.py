@@ -5,58 +5,87 @@ tick), and broadcasts ``hazard_regions`` (hazard_msgs/HazardRegions): per region
 partition, FLOODED now, FORECAST within ``forecast`` ticks, or CLEAR. It publishes on every new
 tick (so a lockstep graph stays deterministic) and re-broadcasts the latest vector at ``rate``
 Hz, its own rate. This is the only global information the robot keeps when its sensors fail.
+An episode is named by the world's ``(run_id, episode)``, so a restarted world is a new one.
+``regions``, ``forecast`` and ``rate`` take effect at once (``ros2 param set``).
 """
 
 from __future__ import annotations
 
 import sys
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
 from rclpy.node import Node
 
 from hazard_msgs.msg import FloodForecast, FloodState, HazardRegions
 
 from ..sensors import ObservationStation
-from . import convert
-from .qos import LATCHED, STREAM
-from .runner import spin_node
+from .common import convert, params
+from .common.declarations import STATION
+from .common.qos import LATCHED, STREAM
+from .common.runner import spin_node
+
+PARAMETERS = {s.name: s for s in STATION}
 
 
 class StationNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("station", **kwargs)
-        self.declare_parameter("regions", 2, ParameterDescriptor(
-            description="k: the map is split into k x k regions",
-            integer_range=[IntegerRange(from_value=1, to_value=64, step=1)]))
-        self.declare_parameter("forecast", 8, ParameterDescriptor(
-            description="forecast horizon [ticks]",
-            integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)]))
-        self.declare_parameter("rate", 10.0, ParameterDescriptor(
-            description="re-broadcast rate [Hz]",
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=1000.0, step=0.0)]))
+        self.add_on_set_parameters_callback(lambda ps: params.check(PARAMETERS, ps))
+        params.declare(self, STATION)
         self.station: ObservationStation | None = None
-        self.episode = 0
+        self.key: tuple[str, int] | None = None  # (run_id, episode) of the forecast
+        self.forecast_msg: FloodForecast | None = None
         self.last: HazardRegions | None = None
+        self.last_state: FloodState | None = None
         self._pending_state: FloodState | None = None
         self.pub = self.create_publisher(HazardRegions, "hazard_regions", STREAM)
         self.create_subscription(FloodForecast, "flood_forecast", self._on_forecast, LATCHED)
         self.create_subscription(FloodState, "flood_state", self._on_state, STREAM)
-        self.create_timer(1.0 / self.get_parameter("rate").value, self._rebroadcast)
+        self.timer = None
+        self._make_timer()
+        self.add_post_set_parameters_callback(self._after_set)
+
+    def p(self, name):
+        return self.get_parameter(name).value
+
+    def _make_timer(self) -> None:
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        self.timer = self.create_timer(1.0 / self.p("rate"), self._rebroadcast)
+
+    def _after_set(self, params_) -> None:
+        names = sorted(p.name for p in params_)
+        if "rate" in names:
+            self._make_timer()
+        if {"regions", "forecast"} & set(names) and self.forecast_msg is not None:
+            self._prepare(self.forecast_msg)
+            if self.last_state is not None:
+                self._on_state(self.last_state)
+        self.get_logger().info(f"parameters {names} take effect now")
+
+    def _prepare(self, msg: FloodForecast) -> None:
+        k = self.p("regions")
+        st = ObservationStation((msg.height, msg.width), k, self.p("forecast"))
+        st.prepare(convert.arrival_from_msg(msg.arrival, msg.width, msg.height))
+        self.station = st
 
     def _on_forecast(self, msg: FloodForecast) -> None:
-        k = self.get_parameter("regions").value
-        st = ObservationStation((msg.height, msg.width), k, self.get_parameter("forecast").value)
-        st.prepare(convert.arrival_from_msg(msg.arrival, msg.width, msg.height))
-        self.station, self.episode = st, msg.episode
-        self.get_logger().info(f"episode {msg.episode}: forecast for a {msg.width}x{msg.height} map, "
-                               f"{k}x{k} regions")
-        if self._pending_state is not None and self._pending_state.episode == msg.episode:
-            self._on_state(self._pending_state)
+        self.forecast_msg = msg
+        self._prepare(msg)
+        self.key = (msg.run_id, msg.episode)
+        self.last = None  # never re-broadcast a vector of another episode
+        k = self.p("regions")
+        self.get_logger().info(f"episode {msg.episode}: forecast for a {msg.width}x{msg.height} "
+                               f"map, {k}x{k} regions")
+        pending = self._pending_state
+        if pending is not None and (pending.run_id, pending.episode) == self.key:
+            self._on_state(pending)
 
     def _on_state(self, msg: FloodState) -> None:
-        if self.station is None or msg.episode != self.episode:
+        if self.station is None or (msg.run_id, msg.episode) != self.key:
             self._pending_state = msg  # the forecast of that episode has not arrived yet
             return
         self._pending_state = None
+        self.last_state = msg
         out = HazardRegions(header=msg.header, episode=msg.episode, tick=msg.tick,
                             regions_per_side=self.station.k, forecast_ticks=self.station.forecast)
         out.regions = self.station.vector(msg.tick).tobytes()
@@ -68,8 +97,12 @@ class StationNode(Node):
             self.pub.publish(self.last)
 
 
+HELP = __doc__ + "\nParameters (--ros-args -p name:=value):\n"
+
+
 def main(args=None) -> int:
-    return spin_node(StationNode, "station: bad parameter", args)
+    return spin_node(StationNode, "station: bad parameter", args,
+                     help=HELP + params.help_text(STATION))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -9,34 +9,46 @@ topic              type                        QoS      what
 ``safe_zone``      nav_msgs/OccupancyGrid      latched  safe-zone cells 100, others 0
 ``goal``           geometry_msgs/PoseStamped   latched  the safe point the Action phase may head for
 ``flood``          nav_msgs/OccupancyGrid      latched  hazard now 100, dry 0; every tick
+``trail``          nav_msgs/Path               latched  the robot's cells so far this episode
 ``flood_forecast`` hazard_msgs/FloodForecast   latched  arrival-time field, once per episode
 ``flood_state``    hazard_msgs/FloodState      stream   tick, flood type, flooded cells
 ``proximity``      hazard_msgs/ProximityGrid   stream   the robot's n x n window
 ``sonar``          hazard_msgs/SonarRanges     stream   N/E/S/W ranges [cells]
 ``pose``           geometry_msgs/PoseStamped   stream   ground-truth cell centre [m] in ``map``
-``outcome``        hazard_msgs/EpisodeOutcome  latched  RUNNING, then SUCCEEDED/FAILED/TIMED_OUT
-``cmd_move``       hazard_msgs/MoveCommand     in       the robot's moves
-``reset``          hazard_msgs/srv/ResetEpisode service new seed / pair / flood, no restart
+``outcome``        hazard_msgs/EpisodeOutcome  latched  RUNNING (waiting / running), then the end
+``cmd_move``       hazard_msgs/MoveCommand     in       the controller's moves
+``reset``          hazard_msgs/srv/ResetEpisode service new seed / map / pair / flood, atomically
 ``/clock``         rosgraph_msgs/Clock         stream   optional (``publish_clock``): tick / tick_rate
 =================  ==========================  =======  =========================================
 
-Modes: ``lockstep:=true`` advances exactly one tick per move command (deterministic: what tests
-use), re-sending the current tick every 0.25 s while no command comes; otherwise a timer
-advances ``tick_rate`` ticks per second and applies the latest command.
+Who drives: only the ``controller`` node (default ``agent`` in the world's namespace) moves the
+robot; other publishers on ``cmd_move`` are ignored, with a throttled warning naming them.
+
+Episodes: every episode starts paused at tick 0, like a paused Gazebo world: the world re-sends
+tick 0 every 0.25 s and says on ``outcome`` (and once in the log) that it waits for its
+controller. The controller's first command starts it. ``lockstep:=true`` then advances exactly
+one tick per command (deterministic: what tests use); otherwise a timer advances ``tick_rate``
+ticks per second and applies the latest command, and pauses again if the controller goes away.
+With ``loop`` (the default) the next episode starts ``loop_delay`` seconds after one ends.
+
+Parameters take effect as ``ros2 param set`` says in the log: the scenario, ``seed`` and
+``pair_index`` at the next episode (``reset`` starts one now); everything else at once.
 """
 
 from __future__ import annotations
 
 import sys
+import time
+import uuid
+
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.exceptions import ParameterException
+from nav_msgs.msg import OccupancyGrid, Path
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RclClock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
@@ -44,78 +56,60 @@ from hazard_msgs.msg import (EpisodeOutcome, FloodForecast, FloodState, MoveComm
                              ProximityGrid, SonarRanges)
 from hazard_msgs.srv import ResetEpisode
 
-from ..floods import EDGES, FLOOD_TYPES, SPREADS, FloodConfig
-from ..generator import DENSITIES, benchmark_map
 from ..grid import GridMap
-from ..sensors import SensorConfig
+from ..scenario import FLOOD_TYPES, Scenario
 from ..world import HazardWorld, Status
-from . import convert
-from .qos import LATCHED, STREAM
-from .runner import spin_node
+from .common import convert, params
+from .common.declarations import WORLD
+from .common.qos import LATCHED, STREAM
+from .common.runner import spin_node
 
 STAY = MoveCommand.STAY
-HEARTBEAT = 0.25  # [s] lockstep: re-send the current tick after this long without a command
+HEARTBEAT = 0.25  # [s] re-send the current tick after this long while nothing advances
+PARAMETERS = {s.name: s for s in WORLD}
+SCENARIO_NAMES = [n for n in PARAMETERS if n in Scenario.__dataclass_fields__]
+NEXT_EPISODE = set(SCENARIO_NAMES) | {"seed", "pair_index"}
+REPUBLISH = {"frame_id", "resolution"}
+WARN_EVERY = 2.0  # [s] throttle of repeated warnings (rogue publishers, stale commands)
 
 
-def _int(desc, lo, hi):
-    return ParameterDescriptor(description=desc, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
+def _frame_ok(value) -> str | None:
+    return None if value else "frame_id must not be empty (the frame of every grid and pose, e.g. map)"
 
 
-def _float(desc, lo, hi):
-    return ParameterDescriptor(description=desc,
-                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
-
-
-def _str(desc, choices=None):
-    extra = f" (one of: {', '.join(choices)})" if choices else ""
-    return ParameterDescriptor(description=desc + extra)
-
-
-PARAMETERS = {
-    # name: (default, descriptor, choices or None)
-    "size": (32, _int("benchmark map side [cells]", 8, 1024), None),
-    "density": ("sparse", _str("benchmark map density", sorted(DENSITIES)), sorted(DENSITIES)),
-    "map_index": (0, _int("benchmark map index", 0, 9), None),
-    "map_file": ("", _str("a .map file instead of a benchmark map ('' = benchmark)"), None),
-    "flood_type": ("A", _str("flood type", list(FLOOD_TYPES)), list(FLOOD_TYPES)),
-    "flood_speed": (0.0, _float("dr or dd [cells/tick]; 0 = the type's default", 0.0, 100.0), None),
-    "flood_onset": (0, _int("calm ticks before the water starts", 0, 100000), None),
-    "flood_edge": ("right", _str("edge the D front enters from", list(EDGES)), list(EDGES)),
-    "ping_rate": (0.05, _float("E: new pings per tick (Poisson mean)", 0.0, 100.0), None),
-    "max_radius": (0.0, _float("largest ping radius [cells]; 0 = the type's default", 0.0, 10000.0), None),
-    "spread": ("euclidean", _str("how water spreads", list(SPREADS)), list(SPREADS)),
-    "seed": (0, _int("seed of the flood and of any cell not given", 0, 2**31 - 1), None),
-    "pair_index": (0, _int("standard (start, safe point) pair; -1 = drawn from the seed", -1, 99), None),
-    "lockstep": (False, ParameterDescriptor(description="advance one tick per move command"), None),
-    "tick_rate": (10.0, _float("real-time mode: ticks per second [Hz]", 0.1, 10000.0), None),
-    "max_steps": (0, _int("episode step limit [ticks]; 0 = 2 * (width + height)", 0, 10**7), None),
-    "window": (8, _int("proximity window side [cells]", 1, 64), None),
-    "sonar_range": (8, _int("sonar cap [cells]", 1, 255), None),
-    "publish_clock": (False, ParameterDescriptor(description="publish /clock (tick / tick_rate)"), None),
-    "frame_id": ("map", _str("frame of the grids and the pose"), None),
-    "resolution": (1.0, _float("cell size [m]", 0.001, 1000.0), None),
-}
-RESET_ON_CHANGE = {"size", "density", "map_index", "map_file", "flood_type", "flood_speed",
-                   "flood_onset", "flood_edge", "ping_rate", "max_radius", "spread", "seed",
-                   "pair_index", "max_steps", "window", "sonar_range"}
+def _map_ok(value) -> str | None:
+    if not value:
+        return None
+    try:
+        GridMap.load(value)
+    except (OSError, ValueError) as exc:
+        return f"map_file: {exc}"
+    return None
 
 
 class WorldNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("world", **kwargs)
-        self.add_on_set_parameters_callback(self._check_parameters)
-        for name, (default, desc, _) in PARAMETERS.items():
-            self.declare_parameter(name, default, desc)
+        self.add_on_set_parameters_callback(
+            lambda ps: params.check(PARAMETERS, ps, {"frame_id": _frame_ok, "map_file": _map_ok}))
+        params.declare(self, WORLD)
+        self.run_id = uuid.uuid4().hex
         self.world: HazardWorld | None = None
         self.episode = 0
+        self.steady = RclClock(clock_type=ClockType.STEADY_TIME)  # timers never follow /clock
         self._advanced = False
         self._resetting = False  # inside the reset service, which applies the change at once
         self._pending: int | None = None
+        self._controller_ready = False  # the controller answered in this episode
+        self._ended_at: float | None = None
+        self._trail = Path()
+        self._trail_cells: list[tuple[int, int]] = []
 
         self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
         self.pub_safe = self.create_publisher(OccupancyGrid, "safe_zone", LATCHED)
         self.pub_goal = self.create_publisher(PoseStamped, "goal", LATCHED)
         self.pub_flood = self.create_publisher(OccupancyGrid, "flood", LATCHED)
+        self.pub_trail = self.create_publisher(Path, "trail", LATCHED)
         self.pub_forecast = self.create_publisher(FloodForecast, "flood_forecast", LATCHED)
         self.pub_outcome = self.create_publisher(EpisodeOutcome, "outcome", LATCHED)
         self.pub_state = self.create_publisher(FloodState, "flood_state", STREAM)
@@ -123,11 +117,12 @@ class WorldNode(Node):
         self.pub_sonar = self.create_publisher(SonarRanges, "sonar", STREAM)
         self.pub_pose = self.create_publisher(PoseStamped, "pose", STREAM)
         self.pub_clock = None
-        if self.p("publish_clock"):
-            self.pub_clock = self.create_publisher(Clock, "/clock", STREAM)
+        self._clock_publisher(self.p("publish_clock"))
         self.create_subscription(MoveCommand, "cmd_move", self._on_move, STREAM)
         self.create_service(ResetEpisode, "reset", self._on_reset)
         self.timer = None
+        self.heartbeat = self.create_timer(HEARTBEAT, self._heartbeat, clock=self.steady)
+        self._beats = 0
         self.new_episode()
         self._make_timer()
         self.add_post_set_parameters_callback(self._after_set)
@@ -136,66 +131,57 @@ class WorldNode(Node):
     def p(self, name):
         return self.get_parameter(name).value
 
-    def _check_parameters(self, params) -> SetParametersResult:
-        for prm in params:
-            spec = PARAMETERS.get(prm.name)
-            if spec is None:
-                continue
-            choices = spec[2]
-            if choices is not None and prm.value not in choices:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f"{prm.name} must be one of {', '.join(choices)}, got {prm.value!r}")
-            if prm.name == "map_file" and prm.value:
-                try:
-                    GridMap.load(prm.value)
-                except (OSError, ValueError) as exc:
-                    return SetParametersResult(successful=False, reason=f"map_file: {exc}")
-        return SetParametersResult(successful=True)
+    @property
+    def controller(self) -> str:
+        """The controller's fully qualified name ('' = anyone)."""
+        name = self.p("controller")
+        if not name or name.startswith("/"):
+            return name
+        ns = self.get_namespace().rstrip("/")
+        return f"{ns}/{name}"
 
-    def _after_set(self, params) -> None:
-        """Post-set callback: the new values are stored; apply what applies now."""
-        names = {p.name for p in params}
+    def _after_set(self, params_) -> None:
+        """Post-set callback: the new values are stored; apply what applies now, say when."""
+        names = {p.name for p in params_}
+        log = self.get_logger()
         if names & {"tick_rate", "lockstep"}:
             self._make_timer()
-        later = sorted(names & RESET_ON_CHANGE)
+        if "publish_clock" in names:
+            self._clock_publisher(self.p("publish_clock"))
+        if names & REPUBLISH:
+            self.publish_latched()
+        now = sorted(names - NEXT_EPISODE)
+        if now:
+            log.info(f"parameters {now} take effect now")
+        later = sorted(names & NEXT_EPISODE)
         if later and not self._resetting:
-            self.get_logger().info(f"parameters {later} take effect on the next reset")
+            log.info(f"parameters {later} take effect at the next episode "
+                     f"(call the reset service to start one now)")
+
+    def _clock_publisher(self, on: bool) -> None:
+        if on and self.pub_clock is None:
+            self.pub_clock = self.create_publisher(Clock, "/clock", STREAM)
+        elif not on and self.pub_clock is not None:
+            self.destroy_publisher(self.pub_clock)
+            self.pub_clock = None
 
     def _make_timer(self) -> None:
         if self.timer is not None:
             self.destroy_timer(self.timer)
             self.timer = None
-        if self.p("lockstep"):
-            # re-send the current tick while no command comes: a node that joined after the
-            # tick was published (volatile topics) still gets it, and the graph never stalls
-            self.timer = self.create_timer(HEARTBEAT, self._heartbeat)
-        else:
-            self.timer = self.create_timer(1.0 / self.p("tick_rate"), self._on_timer)
-
-    def _heartbeat(self) -> None:
-        if not self._advanced and not self.world.done:
-            self.publish_tick()
-        self._advanced = False
+        if not self.p("lockstep"):
+            self.timer = self.create_timer(1.0 / self.p("tick_rate"), self._on_timer, clock=self.steady)
 
     # --- episodes ----------------------------------------------------------------------------
+    def scenario(self) -> Scenario:
+        return Scenario(**{n: self.p(n) for n in SCENARIO_NAMES})
+
     def _build_world(self) -> tuple[HazardWorld, object]:
-        extra = {}
-        if self.p("flood_speed") > 0:
-            extra["speed"] = self.p("flood_speed")
-        if self.p("max_radius") > 0:
-            extra["max_radius"] = self.p("max_radius")
-        flood = FloodConfig(kind=self.p("flood_type"), onset=self.p("flood_onset"),
-                            edge=self.p("flood_edge"), ping_rate=self.p("ping_rate"),
-                            spread=self.p("spread"), **extra)
-        bm = None
-        if self.p("map_file"):
-            gmap = GridMap.load(self.p("map_file"))
-        else:
-            bm = benchmark_map(self.p("size"), self.p("density"), self.p("map_index"))
-            gmap = bm.map
-        sensors = SensorConfig(window=self.p("window"), sonar_range=self.p("sonar_range"))
-        world = HazardWorld(gmap, flood, sensors, max_steps=self.p("max_steps") or None)
+        sc = self.scenario()
+        loaded = sc.load_map()
+        bm = None if sc.map_file else loaded
+        gmap = loaded if sc.map_file else loaded.map
+        world = HazardWorld(gmap, sc.flood_config(), sc.sensor_config(), max_steps=sc.steps_limit)
         return world, bm
 
     def new_episode(self) -> None:
@@ -213,43 +199,62 @@ class WorldNode(Node):
         self.episode += 1
         self._pending = None
         self._ended_logged = False
+        self._ended_at = None
+        self._controller_ready = False  # held at tick 0 until the controller answers
         self._start = world.agent
+        self._trail = Path()
+        self._trail_cells = []
         mode = "lockstep" if self.p("lockstep") else f"{self.p('tick_rate'):g} ticks/s"
         self.get_logger().info(
             f"episode {self.episode}: {world.map.width}x{world.map.height} map, flood "
             f"{world.flood.kind} ({FLOOD_TYPES[world.flood.kind]}), start {world.agent}, "
-            f"safe point {world.goal}, {mode}")
+            f"safe point {world.goal}, {mode}; paused at tick 0 until {self._who()} sends a "
+            f"command")
+        self.publish_latched(forecast=True)
+        self.publish_tick()
+
+    def _who(self) -> str:
+        return f"the controller {self.controller}" if self.controller else "a controller"
+
+    def publish_latched(self, forecast: bool = False) -> None:
+        """Map, safe zone and goal (and the forecast at an episode's start): latched."""
+        w = self.world
         header = self._header()
         res = self.p("resolution")
-        self.pub_map.publish(convert.occupancy(world.map.obstacles, header, res))
-        self.pub_safe.publish(convert.occupancy(world.map.safe, header, res))
-        self.pub_goal.publish(convert.cell_pose(world.goal, world.map.height, header, res))
-        fc = FloodForecast(header=header, episode=self.episode, width=world.map.width,
-                           height=world.map.height)
-        fc.arrival = convert.arrival_to_msg(world.arrival).tolist()
-        self.pub_forecast.publish(fc)
-        self.publish_tick()
+        self.pub_map.publish(convert.occupancy(w.map.obstacles, header, res))
+        self.pub_safe.publish(convert.occupancy(w.map.safe, header, res))
+        self.pub_goal.publish(convert.cell_pose(w.goal, w.map.height, header, res))
+        if forecast:
+            fc = FloodForecast(header=header, episode=self.episode, run_id=self.run_id,
+                               width=w.map.width, height=w.map.height)
+            fc.arrival = convert.arrival_to_msg(w.arrival).tolist()
+            self.pub_forecast.publish(fc)
+        else:  # frame or resolution changed: the per-tick grids and the trail too
+            self._trail.poses = [convert.cell_pose(c, w.map.height, header, res)
+                                 for c in self._trail_cells]
+            self.publish_tick()
 
     def _header(self) -> Header:
         h = Header()
         h.frame_id = self.p("frame_id")
         if self.pub_clock is not None and self.world is not None:
             t = self.world.tick / self.p("tick_rate")
-            h.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
+            h.stamp = Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)) % 1_000_000_000)
         else:
-            h.stamp = self.get_clock().now().to_msg()
+            h.stamp = self.get_clock().now().to_msg()  # sim time under use_sim_time:=true
         return h
 
     def publish_tick(self) -> None:
         w = self.world
         header = self._header()
+        res = self.p("resolution")
         hazard = w.hazard_mask()
         n = int(hazard.sum())
-        self.pub_flood.publish(convert.occupancy(hazard, header, self.p("resolution")))
+        self.pub_flood.publish(convert.occupancy(hazard, header, res))
         self.pub_state.publish(FloodState(
-            header=header, episode=self.episode, tick=w.tick, flood_type=w.flood.kind,
-            spread=w.flood.spread, speed=w.flood.speed, onset=w.flood.onset, flooded_cells=n,
-            flooded_fraction=n / hazard.size))
+            header=header, episode=self.episode, run_id=self.run_id, tick=w.tick,
+            flood_type=w.flood.kind, spread=w.flood.spread, speed=w.flood.speed,
+            onset=w.flood.onset, flooded_cells=n, flooded_fraction=n / hazard.size))
         prox = w.proximity()
         self.pub_prox.publish(ProximityGrid(header=header, episode=self.episode, tick=w.tick,
                                             size=prox.shape[0], cells=prox.tobytes()))
@@ -257,7 +262,13 @@ class WorldNode(Node):
         self.pub_sonar.publish(SonarRanges(header=header, episode=self.episode, tick=w.tick,
                                            north=int(s[0]), east=int(s[1]), south=int(s[2]),
                                            west=int(s[3]), max_range=w.sensors.sonar_range))
-        self.pub_pose.publish(convert.cell_pose(w.agent, w.map.height, header, self.p("resolution")))
+        pose = convert.cell_pose(w.agent, w.map.height, header, res)
+        self.pub_pose.publish(pose)
+        if len(self._trail_cells) <= w.tick:  # one pose per tick (a heartbeat re-sends a tick)
+            self._trail_cells.append(w.agent)
+            self._trail.poses.append(pose)
+        self._trail.header = header
+        self.pub_trail.publish(self._trail)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=header.stamp))
         if w.tick == 0 or w.done:
@@ -267,17 +278,25 @@ class WorldNode(Node):
         w = self.world
         status = {Status.RUNNING: EpisodeOutcome.RUNNING, Status.SUCCEEDED: EpisodeOutcome.SUCCEEDED,
                   Status.FAILED: EpisodeOutcome.FAILED, Status.TIMED_OUT: EpisodeOutcome.TIMED_OUT}[w.status]
-        reason = {Status.RUNNING: "running", Status.SUCCEEDED: "reached the safe zone",
-                  Status.FAILED: "the hazard reached the robot: citizen lost",
-                  Status.TIMED_OUT: f"no rescue within {w.max_steps} ticks"}[w.status]
+        if w.status == Status.RUNNING:
+            reason = ("running" if self._controller_ready else
+                      f"paused at tick {w.tick}: waiting for {self._who()} to send a command")
+        else:
+            reason = {Status.SUCCEEDED: "reached the safe zone",
+                      Status.FAILED: "the hazard reached the robot: citizen lost",
+                      Status.TIMED_OUT: f"no rescue within {w.max_steps} ticks"}[w.status]
         start = self._start
         self.pub_outcome.publish(EpisodeOutcome(
-            header=header or self._header(), status=status, episode=self.episode, tick=w.tick,
-            max_steps=w.max_steps, start_x=start[0], start_y=start[1], agent_x=w.agent[0],
-            agent_y=w.agent[1], reason=reason))
+            header=header or self._header(), status=status, episode=self.episode,
+            run_id=self.run_id, tick=w.tick, max_steps=w.max_steps, start_x=start[0],
+            start_y=start[1], agent_x=w.agent[0], agent_y=w.agent[1], reason=reason))
         if w.done and not self._ended_logged:
             self._ended_logged = True
-            self.get_logger().info(f"episode {self.episode} ended at tick {w.tick}: {w.status.name} ({reason})")
+            self._ended_at = time.monotonic()
+            then = (f"; the next episode starts in {self.p('loop_delay'):g} s" if self.p("loop")
+                    else "; loop is off: call the reset service for another")
+            self.get_logger().info(f"episode {self.episode} ended at tick {w.tick}: "
+                                   f"{w.status.name} ({reason}){then}")
 
     # --- dynamics ----------------------------------------------------------------------------
     def _apply(self, action: int | None) -> None:
@@ -290,47 +309,106 @@ class WorldNode(Node):
         self._advanced = True
         self.publish_tick()
 
+    def _set_ready(self, ready: bool, why: str) -> None:
+        if ready == self._controller_ready:
+            return
+        self._controller_ready = ready
+        self.get_logger().info(why)
+        self.publish_outcome()
+
     def _on_move(self, msg: MoveCommand) -> None:
         w = self.world
+        log = self.get_logger()
+        if self.controller and msg.controller != self.controller:
+            log.warning(f"ignoring cmd_move from {msg.controller or 'an unnamed publisher'}: only "
+                        f"the controller {self.controller} drives the robot (parameter "
+                        f"controller; '' lets anyone)", throttle_duration_sec=WARN_EVERY)
+            return
         if msg.action > STAY:
-            self.get_logger().warning(f"ignoring move command with action {msg.action} (0-8 allowed)")
+            log.warning(f"ignoring move command with action {msg.action} (0-8 allowed)",
+                        throttle_duration_sec=WARN_EVERY)
             return
         if w.done:
             return
-        if msg.tick and msg.tick != w.tick:
-            self.get_logger().debug(f"ignoring stale command for tick {msg.tick} (now {w.tick})")
+        lockstep = self.p("lockstep")
+        if (lockstep or msg.tick) and msg.tick != w.tick:
+            log.debug(f"ignoring stale command for tick {msg.tick} (now {w.tick})")
             return
-        if self.p("lockstep"):
+        if not self._controller_ready:
+            self._set_ready(True, f"episode {self.episode}: {self._who()} is here; "
+                                  f"{'stepping' if lockstep else 'ticking'} from tick {w.tick}")
+        if lockstep:
             self._apply(msg.action)
         else:
             self._pending = msg.action
 
     def _on_timer(self) -> None:
+        if not self._controller_ready or self.world.done:
+            return
+        if self.count_publishers(self.pub_cmd_name) == 0:
+            self._set_ready(False, f"episode {self.episode}: paused at tick {self.world.tick}: "
+                                   f"{self._who()} has gone (no publisher on cmd_move)")
+            return
         action, self._pending = self._pending, None
         self._apply(action)
 
+    @property
+    def pub_cmd_name(self) -> str:
+        return self.resolve_topic_name("cmd_move")
+
+    def _heartbeat(self) -> None:
+        """Every 0.25 s: re-send the tick while nothing advances (a late joiner still gets it,
+        a lockstep graph never stalls), start the next episode (loop), watch the graph."""
+        w = self.world
+        if w.done:
+            if self.p("loop") and self._ended_at is not None and \
+                    time.monotonic() - self._ended_at >= self.p("loop_delay"):
+                self.new_episode()
+        elif not self._advanced:
+            self.publish_tick()
+        self._advanced = False
+        self._beats += 1
+        if self._beats % 8 == 0:
+            self._watch_graph()
+
+    def _watch_graph(self) -> None:
+        log = self.get_logger()
+        if self.controller:
+            others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                             for i in self.get_publishers_info_by_topic(self.pub_cmd_name)}
+                            - {self.controller})
+            if others:
+                log.warning(f"cmd_move has publishers besides the controller {self.controller}: "
+                            f"{', '.join(others)}; their commands are ignored",
+                            throttle_duration_sec=30.0)
+        if self.pub_clock is not None and self.count_publishers("/clock") > 1:
+            log.warning("another node publishes /clock too: /clock is global, so run one graph "
+                        "with publish_clock:=true per ROS_DOMAIN_ID", throttle_duration_sec=30.0)
+
     def _on_reset(self, request, response):
         overrides = []
-        try:
-            if request.seed >= 0:
-                overrides.append(rclpy.parameter.Parameter("seed", value=int(request.seed)))
-            if request.map_index >= 0:
-                overrides.append(rclpy.parameter.Parameter("map_index", value=int(request.map_index)))
-            if request.pair_index != ResetEpisode.Request.KEEP:
-                overrides.append(rclpy.parameter.Parameter("pair_index", value=int(request.pair_index)))
-            if request.flood_type:
-                overrides.append(rclpy.parameter.Parameter("flood_type", value=request.flood_type.upper()))
+        if request.seed >= 0:
+            overrides.append(Parameter("seed", value=int(request.seed)))
+        if request.map_index >= 0:
+            overrides.append(Parameter("map_index", value=int(request.map_index)))
+        if request.pair_index != ResetEpisode.Request.KEEP:
+            overrides.append(Parameter("pair_index", value=int(request.pair_index)))
+        if request.flood_type:
+            overrides.append(Parameter("flood_type", value=request.flood_type.upper()))
+        if overrides:
             self._resetting = True
             try:
-                results = self.set_parameters(overrides) if overrides else []
+                result = self.set_parameters_atomically(overrides)  # all or nothing
+            except Exception as exc:  # noqa: BLE001 - rclpy raises on a wrong type
+                result = SetParametersResult(successful=False, reason=str(exc))
             finally:
                 self._resetting = False
-            bad = [r.reason for r in results if not r.successful]
-            if bad:
-                response.success, response.message = False, "; ".join(bad)
+            if not result.successful:
+                response.success, response.message = False, f"refused, nothing changed: {result.reason}"
                 return response
+        try:
             self.new_episode()
-        except (ValueError, ParameterException) as exc:
+        except (ValueError, OSError) as exc:
             response.success, response.message = False, str(exc)
             return response
         w = self.world
@@ -342,8 +420,12 @@ class WorldNode(Node):
         return response
 
 
+HELP = __doc__ + "\nParameters (--ros-args -p name:=value):\n"
+
+
 def main(args=None) -> int:
-    return spin_node(WorldNode, "world: bad parameter", args)
+    return spin_node(WorldNode, "world: bad parameter", args,
+                     help=HELP + params.help_text(WORLD))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,76 +3,97 @@
 Subscribes (relative names): ``map``, ``safe_zone``, ``flood``, ``pose``, ``goal`` (the Action
 phase's full observation), ``proximity``, ``sonar``, ``hazard_regions`` (what Insurance keeps),
 ``flood_state`` (the tick), ``outcome`` and ``sensor_failure`` (hazard_msgs/SensorFailure).
-Publishes ``cmd_move`` (hazard_msgs/MoveCommand) once per world tick and ``phase``
-(hazard_msgs/AgentPhase, latched) on every transition.
+Publishes ``cmd_move`` (hazard_msgs/MoveCommand, signed with this node's name: the world obeys
+only its controller) once per world tick, ``phase`` (hazard_msgs/AgentPhase, latched) on every
+transition and ``plan`` (nav_msgs/Path, latched): the A* plan of the Action phase, empty when
+there is none.
 
 In INSURANCE the node stops reading pose, map and flood, and acts greedily on its Q-tables
 (``qtable`` parameter; empty = the table shipped for the default scenario) over the key built
 from the proximity grid, sonar and station vector, exactly as ``HazardWorld.key()`` builds it.
+The observation's shape is not a parameter: it comes with every message (``ProximityGrid.size``,
+``SonarRanges.max_range``, ``HazardRegions.regions_per_side`` / ``forecast_ticks``) and is checked
+against the table's; a mismatch is logged naming the field, and Insurance then stays put.
+
+Episodes are named by the world's ``(run_id, episode)``: a new one (also a restarted world, even
+in mid-episode) puts the agent back in PERCEPTION. The sensors belong to the robot: a failure
+that arrives after an episode ended applies to the next one. ``sensor_failure`` with ``tick: N``
+lands at tick N (at most :data:`MAX_SCHEDULED` pending; later ticks than the episode's step
+limit are refused).
 """
 
 from __future__ import annotations
 
+import bisect
 import sys
-from pathlib import Path
+from pathlib import Path as FsPath
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from nav_msgs.msg import OccupancyGrid, Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
 from hazard_msgs.msg import (AgentPhase, EpisodeOutcome, FloodState, HazardRegions, MoveCommand,
                              ProximityGrid, SensorFailure, SonarRanges)
 from hazard_sim.grid import HAZARD, OBSTACLE
-from hazard_sim.nodes import convert
-from hazard_sim.nodes.qos import LATCHED, STREAM
-from hazard_sim.nodes.runner import spin_node
-from hazard_sim.sensors import SensorConfig, observation_key
+from hazard_sim.nodes.common import convert, params
+from hazard_sim.nodes.common.qos import LATCHED, STREAM
+from hazard_sim.nodes.common.runner import spin_node
+from hazard_sim.sensors import observation_key
 
 from ..phases import Phase, PhaseMachine, Transition
 from ..policies import AStarPolicy, LearnedPolicy
 from ..qtable import QTableError, load_learner
-from ..training import observation_meta
+from .declarations import AGENT
 
-DEFAULT_QTABLE = Path(__file__).resolve().parent.parent / "data" / "default_qtable.npz"
+DEFAULT_QTABLE = FsPath(__file__).resolve().parent.parent / "data" / "default_qtable.npz"
+PARAMETERS = {s.name: s for s in AGENT}
+MAX_SCHEDULED = 64  # pending sensor failures/restores with a future tick
+THROTTLE = 2.0  # [s] repeated log lines (failure storms, mismatches)
+OCCUPIED = 50  # OccupancyGrid value above which a cell counts as set (the world sends 0 / 100)
+#: (table field, message, message field, world parameter) of the observation check
+OBSERVATION_FIELDS = (("window", "proximity", "size", "window"),
+                      ("sonar_range", "sonar", "max_range", "sonar_range"),
+                      ("regions", "hazard_regions", "regions_per_side", "regions"),
+                      ("forecast", "hazard_regions", "forecast_ticks", "forecast"))
+PER_TICK = ("flood_state", "pose", "flood", "proximity", "sonar", "hazard_regions")
 
 
-def _int(desc, lo, hi):
-    return ParameterDescriptor(description=desc, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
+def load_tables(path: str, seed: int):
+    """The Insurance policy and the table's metadata; ``seed`` seeds its tie-breaking."""
+    learner, meta = load_learner(path)
+    learner.rng.seed(seed)
+    return LearnedPolicy(learner), meta
 
 
 class AgentNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("agent", **kwargs)
-        self.declare_parameter("qtable", "", ParameterDescriptor(
-            description="Q-table file for the Insurance phase ('' = the shipped default)"))
-        self.declare_parameter("window", 8, _int("expected proximity window side [cells]", 1, 64))
-        self.declare_parameter("regions", 2, _int("expected station regions per side", 1, 64))
-        self.declare_parameter("sonar_range", 8, _int("expected sonar cap [cells]", 1, 255))
-        self.declare_parameter("forecast", 8, _int("expected station horizon [ticks]", 0, 100000))
-        self.declare_parameter("boarding_ticks", 0, _int("ticks to take the passenger aboard", 0, 100000))
-        self.declare_parameter("astar_margin", 0, _int("A* safety margin [cells]", 0, 64))
-        self.declare_parameter("seed", 0, _int("seed for tie-breaking", 0, 2**31 - 1))
+        self.add_on_set_parameters_callback(self._check_parameters)
+        params.declare(self, AGENT)
         p = self.get_parameter
-        path = p("qtable").value or str(DEFAULT_QTABLE)
-        self.sensors = SensorConfig(window=p("window").value, sonar_range=p("sonar_range").value,
-                                    regions=p("regions").value, forecast=p("forecast").value)
-        learner, meta = load_learner(path, expect_observation=observation_meta(self.sensors))
-        self.learner_policy = LearnedPolicy(learner)
+        self.qtable_path = p("qtable").value or str(DEFAULT_QTABLE)
+        self.learner_policy, self.table_meta = load_tables(self.qtable_path, p("seed").value)
         self.astar = AStarPolicy(forecast=False, margin=p("astar_margin").value, seed=p("seed").value)
         self.machine = PhaseMachine(boarding_ticks=p("boarding_ticks").value)
-        self.get_logger().info(f"Insurance policy: {meta['learner']} Q-tables from {path} "
-                               f"({meta.get('n_states', '?')} states)")
+        self._log_tables()
 
         self.latest: dict[str, object] = {}
-        self.scheduled: list[tuple[int, bool, str]] = []  # (tick, failed, reason)
-        self.episode = 0
+        self.scheduled: list[tuple[int, int, bool, str]] = []  # (tick, order, failed, reason)
+        self._order = 0
+        self.key: tuple[str, int] | None = None  # (run_id, episode) of the world's episode
+        self.max_steps = 0
         self.acted_tick = -1
-        self._mismatch_logged = False
+        self._mismatch: str | None = None
+        self._checked = False  # the observation was checked against the tables this episode
+        self._replans = -1
+        self._plan_empty = True
+        self.name = self.get_fully_qualified_name()
         self.pub_cmd = self.create_publisher(MoveCommand, "cmd_move", STREAM)
         self.pub_phase = self.create_publisher(AgentPhase, "phase", LATCHED)
+        self.pub_plan = self.create_publisher(Path, "plan", LATCHED)
         for name, typ, qos in (("map", OccupancyGrid, LATCHED), ("safe_zone", OccupancyGrid, LATCHED),
                                ("flood", OccupancyGrid, LATCHED), ("goal", PoseStamped, LATCHED),
                                ("pose", PoseStamped, STREAM), ("proximity", ProximityGrid, STREAM),
@@ -81,7 +102,49 @@ class AgentNode(Node):
             self.create_subscription(typ, name, self._store(name), qos)
         self.create_subscription(EpisodeOutcome, "outcome", self._on_outcome, LATCHED)
         self.create_subscription(SensorFailure, "sensor_failure", self._on_failure, STREAM)
+        self.add_post_set_parameters_callback(self._after_set)
         self._publish(Transition(Phase.PERCEPTION, Phase.PERCEPTION, "waiting for a hazard signal", 0))
+
+    # --- parameters ----------------------------------------------------------------------
+    def _log_tables(self) -> None:
+        obs = self.table_meta.get("observation", {})
+        self.get_logger().info(
+            f"Insurance policy: {self.table_meta['learner']} Q-tables from {self.qtable_path} "
+            f"({self.table_meta.get('n_states', '?')} states; window {obs.get('window')}, sonar "
+            f"range {obs.get('sonar_range')}, regions {obs.get('regions')}, forecast "
+            f"{obs.get('forecast')})")
+
+    def _check_parameters(self, params_) -> SetParametersResult:
+        res = params.check(PARAMETERS, params_)
+        if not res.successful or not hasattr(self, "machine"):
+            return res  # at declaration, __init__ loads the table itself
+        for prm in params_:
+            if prm.name == "qtable":
+                path = prm.value or str(DEFAULT_QTABLE)
+                seed = next((q.value for q in params_ if q.name == "seed"),
+                            self.get_parameter("seed").value)
+                try:
+                    self._new_tables = (path, *load_tables(path, seed))
+                except QTableError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return res
+
+    def _after_set(self, params_) -> None:
+        names = {p.name: p.value for p in params_}
+        if "qtable" in names:
+            self.qtable_path, self.learner_policy, self.table_meta = self._new_tables
+            self._mismatch = None
+            self._log_tables()
+        elif "seed" in names:
+            self.learner_policy.learner.rng.seed(names["seed"])
+        if "seed" in names:
+            self.astar.rng = np.random.default_rng(names["seed"])
+        if "astar_margin" in names:
+            self.astar.margin = names["astar_margin"]
+            self.astar.reset()  # replan with the new margin
+        if "boarding_ticks" in names:
+            self.machine.boarding_ticks = names["boarding_ticks"]
+        self.get_logger().info(f"parameters {sorted(names)} take effect now")
 
     # --- inputs ------------------------------------------------------------------------------
     def _store(self, name):
@@ -95,51 +158,106 @@ class AgentNode(Node):
     @property
     def tick(self) -> int:
         st = self.latest.get("flood_state")
-        return -1 if st is None else st.tick
+        return -1 if st is None or (st.run_id, st.episode) != self.key else st.tick
 
     def _on_failure(self, msg: SensorFailure) -> None:
+        log = self.get_logger()
+        what = "failure" if msg.failed else "restore"
         if msg.tick > max(self.tick, 0):
-            self.scheduled.append((msg.tick, msg.failed, msg.reason))
-            self.scheduled.sort(key=lambda e: e[0])
-            self.get_logger().info(f"sensor {'failure' if msg.failed else 'restore'} scheduled "
-                                   f"for tick {msg.tick}")
+            if self.max_steps and msg.tick > self.max_steps:
+                log.warning(f"sensor {what} for tick {msg.tick} refused: past the episode's step "
+                            f"limit ({self.max_steps} ticks)", throttle_duration_sec=THROTTLE)
+                return
+            if len(self.scheduled) >= MAX_SCHEDULED:
+                log.warning(f"sensor {what} for tick {msg.tick} refused: {MAX_SCHEDULED} already "
+                            f"pending", throttle_duration_sec=THROTTLE)
+                return
+            self._order += 1
+            bisect.insort(self.scheduled, (msg.tick, self._order, msg.failed, msg.reason))
+            log.info(f"sensor {what} scheduled for tick {msg.tick}", throttle_duration_sec=THROTTLE)
             return
         self._apply_failure(msg.failed, max(self.tick, 0), msg.reason)
         self._maybe_act()
 
     def _apply_failure(self, failed: bool, tick: int, reason: str) -> None:
+        same = failed == self.machine.sensors_failed
         t = self.machine.on_sensor_failure(failed, tick, reason)
         if t is not None:
             self._publish(t)
-        else:
-            self.get_logger().info(f"sensor {'failure' if failed else 'restore'} noted in phase "
-                                   f"{self.machine.phase.name}")
+        elif not same:
+            what = "failure" if failed else "restore"
+            phase = self.machine.phase
+            later = ("; it applies to the next episode" if phase.terminal else
+                     "; it applies when the robot leaves PERCEPTION" if phase == Phase.PERCEPTION
+                     else "")
+            self.get_logger().info(f"sensor {what} noted in phase {phase.name}{later}",
+                                   throttle_duration_sec=THROTTLE)
 
     def _on_outcome(self, msg: EpisodeOutcome) -> None:
+        key = (msg.run_id, msg.episode)
+        if key != self.key:
+            if msg.status != EpisodeOutcome.RUNNING:
+                return  # the end of an episode this agent never played
+            self._new_episode(msg, key)
+            return
         if msg.status == EpisodeOutcome.RUNNING:
-            if msg.episode != self.episode:  # a new episode: back to Perception
-                if self.episode:
-                    self.machine.reset()
-                    self.astar.reset()
-                    self.scheduled.clear()
-                    self._publish(Transition(Phase.PERCEPTION, Phase.PERCEPTION,
-                                             f"episode {msg.episode}: waiting for a hazard signal", 0))
-                self.episode = msg.episode
-                self.acted_tick = -1
             return
         t = self.machine.on_outcome(msg.status == EpisodeOutcome.SUCCEEDED, msg.tick, msg.reason)
         if t is not None:
             self._publish(t)
+            self._publish_plan(None)
+
+    def _new_episode(self, msg: EpisodeOutcome, key: tuple[str, int]) -> None:
+        restarted = self.key is not None and key[0] != self.key[0]
+        first = self.key is None
+        self.key = key
+        self.max_steps = msg.max_steps
+        self.machine.reset(keep_sensors=True)
+        self.astar.reset()
+        self.acted_tick = -1
+        self._mismatch = None
+        self._checked = False
+        for name in PER_TICK:  # drop what an older episode (or a dead world) sent
+            m = self.latest.get(name)
+            if m is not None and (getattr(m, "episode", None) != msg.episode or
+                                  getattr(m, "run_id", msg.run_id) != msg.run_id):
+                del self.latest[name]
+        sensors = "; sensors still failed" if self.machine.sensors_failed else ""
+        if first:
+            self.get_logger().info(f"world run {msg.run_id[:8]} episode {msg.episode}{sensors}")
+        else:
+            why = f"the world restarted (run {msg.run_id[:8]})" if restarted else "a new episode"
+            self._publish(Transition(Phase.PERCEPTION, Phase.PERCEPTION,
+                                     f"episode {msg.episode}, {why}: waiting for a hazard "
+                                     f"signal{sensors}", 0))
+        self._publish_plan(None)
+        self._maybe_act()
 
     def _publish(self, t: Transition) -> None:
         msg = AgentPhase(phase=int(t.phase), previous=int(t.previous), reason=t.reason, tick=t.tick)
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = "map"
+        msg.header.frame_id = self._frame()
         self.pub_phase.publish(msg)
         if t.phase == t.previous:
             self.get_logger().info(f"phase {t.phase.name} (tick {t.tick}): {t.reason}")
         else:
             self.get_logger().info(f"phase {t.previous.name} -> {t.phase.name} (tick {t.tick}): {t.reason}")
+
+    def _frame(self) -> str:
+        m = self.latest.get("map")
+        return m.header.frame_id if m is not None else "map"
+
+    def _publish_plan(self, cells, height: int = 0, resolution: float = 1.0) -> None:
+        """The A* plan as nav_msgs/Path (cells from the robot's); None = no plan."""
+        if cells is None and self._plan_empty:
+            return
+        path = Path()
+        path.header.stamp = self.get_clock().now().to_msg()
+        path.header.frame_id = self._frame()
+        if cells:
+            path.poses = [convert.cell_pose(c, height, path.header, resolution) for c in cells]
+        self._plan_empty = not cells
+        self.pub_plan.publish(path)
 
     # --- acting ------------------------------------------------------------------------------
     def _same_tick(self, *names) -> bool:
@@ -163,16 +281,24 @@ class AgentNode(Node):
             self.latest[key] = convert.grid_array(self.latest[name])
         return self.latest[key]
 
+    def _observation_mismatch(self) -> str | None:
+        """What in the messages differs from the Q-table's observation, or None."""
+        obs = self.table_meta.get("observation", {})
+        for field, topic, attr, param in OBSERVATION_FIELDS:
+            got = getattr(self.latest[topic], attr)
+            if field in obs and obs[field] != got:
+                return (f"the Q-table {self.qtable_path} was trained with {field} {obs[field]}, but "
+                        f"{topic} carries {attr} {got} (the world's or station's parameter "
+                        f"{param})")
+        return None
+
     def _maybe_act(self) -> None:
         phase = self.machine.phase
         t = self.tick
         if phase.terminal or t < 0 or t == self.acted_tick:
             return
-        st = self.latest["flood_state"]
-        if st.episode != self.episode:
-            return
         while self.scheduled and self.scheduled[0][0] <= t:
-            _, failed, reason = self.scheduled.pop(0)
+            _, _, failed, reason = self.scheduled.pop(0)
             self._apply_failure(failed, t, reason)
             phase = self.machine.phase
             if phase.terminal:
@@ -180,6 +306,12 @@ class AgentNode(Node):
         if phase == Phase.PERCEPTION:
             if not self._same_tick("hazard_regions"):
                 return
+            if not self._checked and self._same_tick("proximity", "sonar"):
+                self._checked = True
+                why = self._observation_mismatch()
+                if why is not None:  # say so now, not only when the sensors fail
+                    self.get_logger().warning(f"observation does not match the Q-tables: {why}; "
+                                              f"Insurance would stay put")
             tr = self.machine.on_regions(bytes(self.latest["hazard_regions"].regions), t)
             if tr is None:
                 self._command(MoveCommand.STAY, t)
@@ -189,44 +321,53 @@ class AgentNode(Node):
         if phase == Phase.ACTION:
             if not self._same_tick("pose", "flood") or "map" not in self.latest or "safe_zone" not in self.latest:
                 return
-            obst = self._array("map") > 50
-            safe = self._array("safe_zone") > 50
+            obst = self._array("map") > OCCUPIED
+            safe = self._array("safe_zone") > OCCUPIED
             codes = np.where(obst, OBSTACLE, 0).astype(np.uint8)
-            codes[convert.grid_array(self.latest["flood"]) > 50] = HAZARD
-            cell = convert.pose_cell(self.latest["pose"], codes.shape[0], self.latest["map"].info.resolution)
+            codes[convert.grid_array(self.latest["flood"]) > OCCUPIED] = HAZARD
+            res = self.latest["map"].info.resolution
+            cell = convert.pose_cell(self.latest["pose"], codes.shape[0], res)
             goal = None
             if "goal" in self.latest:
-                goal = convert.pose_cell(self.latest["goal"], codes.shape[0], self.latest["map"].info.resolution)
-            self._command(self.astar.act_full(codes, cell, safe, goal, None, t), t)
+                goal = convert.pose_cell(self.latest["goal"], codes.shape[0], res)
+            action = self.astar.act_full(codes, cell, safe, goal, None, t)
+            self._command(action, t)
+            if self.astar.replans != self._replans:
+                self._replans = self.astar.replans
+                plan = self.astar.last_plan
+                self._publish_plan([cell, *plan.path] if plan is not None and plan.found else None,
+                                   codes.shape[0], res)
         elif phase == Phase.INSURANCE:
             if not self._same_tick("proximity", "sonar", "hazard_regions"):
                 return
-            prox, son, reg = (self.latest[n] for n in ("proximity", "sonar", "hazard_regions"))
-            if (prox.size != self.sensors.window or reg.regions_per_side != self.sensors.regions
-                    or son.max_range != self.sensors.sonar_range):
-                if not self._mismatch_logged:
-                    self._mismatch_logged = True
-                    self.get_logger().error(
-                        f"observation does not match the Q-tables: window {prox.size}, regions "
-                        f"{reg.regions_per_side}, sonar range {son.max_range} (tables: window "
-                        f"{self.sensors.window}, regions {self.sensors.regions}, sonar range "
-                        f"{self.sensors.sonar_range}); staying put")
+            self._publish_plan(None)
+            why = self._observation_mismatch()
+            if why is not None:
+                if why != self._mismatch:
+                    self._mismatch = why
+                    self.get_logger().error(f"observation does not match the Q-tables: {why}; "
+                                            f"Insurance stays put")
                 self._command(MoveCommand.STAY, t)
                 return
+            prox, son, reg = (self.latest[n] for n in ("proximity", "sonar", "hazard_regions"))
             key = observation_key(bytes(prox.cells), (son.north, son.east, son.south, son.west),
                                   bytes(reg.regions))
             self._command(self.learner_policy.act_key(key), t)
 
     def _command(self, action: int, tick: int) -> None:
         self.acted_tick = tick
-        msg = MoveCommand(action=int(action), tick=tick)
+        msg = MoveCommand(action=int(action), tick=tick, controller=self.name)
         msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self._frame()
         self.pub_cmd.publish(msg)
 
 
+HELP = __doc__ + "\nParameters (--ros-args -p name:=value):\n"
+
+
 def main(args=None) -> int:
-    return spin_node(AgentNode, "agent", args,
-                     errors=(ParameterException, ValueError, QTableError))
+    return spin_node(AgentNode, "agent", args, errors=(ParameterException, ValueError, QTableError),
+                     help=HELP + params.help_text(AGENT))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,15 +16,15 @@ from typing import Callable
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hazard_msgs.msg import AgentPhase, EpisodeOutcome, FloodState, SensorFailure
 from hazard_sim import render
 from hazard_sim.grid import HAZARD, OBSTACLE
-from hazard_sim.nodes import convert
-from hazard_sim.nodes.qos import LATCHED, STREAM
+from hazard_sim.nodes.common import convert
+from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 
@@ -48,6 +48,8 @@ class GraphRecord:
     failure_published_at: list[tuple[int, float]] = field(default_factory=list)  # tick, wall time
     phase_received_at: list[tuple[str, float]] = field(default_factory=list)
     tick_times: list[float] = field(default_factory=list)  # perf_counter at each complete tick
+    interrupted: bool = False  # Ctrl-C (or a shutdown) ended the run early
+    bag: dict | None = None  # what the recorder wrote (path, messages per topic), if recording
 
     @property
     def phase_sequence(self) -> list[str]:
@@ -176,17 +178,24 @@ def params(d: dict) -> list[Parameter]:
 def run_graph(world: dict | None = None, agent: dict | None = None, station: dict | None = None,
               fail_at: int | None = None, restore_at: int | None = None, timeout: float = 120.0,
               record_frames: bool = False, on_tick=None, context=None,
-              immediate: bool = False) -> GraphRecord:
+              immediate: bool = False, record: str | None = None) -> GraphRecord:
     """Start the three nodes and a driver in this process, spin until the episode ends and the
     agent reports a terminal phase (or ``timeout`` seconds), and return the record. Needs
-    ``rclpy.init()`` to have been called (on ``context``)."""
-    world = {"lockstep": True, **(world or {})}
+    ``rclpy.init()`` to have been called (on ``context``). The world runs one episode (lockstep
+    and no loop unless ``world`` says otherwise). ``record``: also record every topic of the
+    graph to this MCAP file (see :mod:`segway_agent.nodes.recorder`)."""
+    world = {"lockstep": True, "loop": False, **(world or {})}
     kw = {"context": context} if context is not None else {}
     nodes = []
     executor = SingleThreadedExecutor(**kw)
     try:
         driver = Driver(fail_at, restore_at, record_frames, on_tick, immediate, **kw)
         nodes.append(driver)
+        recorder = None
+        if record is not None:
+            from .recorder import BagRecorder
+            recorder = BagRecorder(record, **kw)
+            nodes.append(recorder)
         nodes.append(StationNode(parameter_overrides=params(station or {}), **kw))
         nodes.append(AgentNode(parameter_overrides=params(agent or {}), **kw))
         # the world last: its first messages find everyone listening (the latched ones would anyway)
@@ -195,14 +204,22 @@ def run_graph(world: dict | None = None, agent: dict | None = None, station: dic
             executor.add_node(n)
         end = time.monotonic() + timeout
         grace = None
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-            if driver.done and driver.phase_done:
-                break
-            if driver.done and grace is None:
-                grace = time.monotonic() + 2.0
-            if grace is not None and time.monotonic() > grace:
-                break
+        try:
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+                if driver.done and driver.phase_done:
+                    break
+                if driver.done and grace is None:
+                    grace = time.monotonic() + 2.0
+                if grace is not None and time.monotonic() > grace:
+                    break
+            if recorder is not None:
+                for _ in range(5):  # the last messages of the episode
+                    executor.spin_once(timeout_sec=0.02)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            driver.record.interrupted = True  # Ctrl-C: return what ran so far
+        if recorder is not None:
+            driver.record.bag = recorder.close()
         return driver.record
     finally:
         for n in nodes:

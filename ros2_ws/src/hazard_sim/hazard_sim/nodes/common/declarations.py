@@ -1,0 +1,53 @@
+"""The parameters of the world and station nodes, as :class:`~hazard_sim.scenario.Setting`
+declarations (name, default, unit, range, help). No rclpy: the launch file and the params-file
+generator import this module too.
+
+The scenario settings (map, flood, sensors, episode limit) come from :mod:`hazard_sim.scenario`
+unchanged: same names, defaults, ranges and descriptions as the command-line tools. The world
+declares every scenario setting but the station's own (``regions``, ``forecast``); rewards do
+not matter to a world that only plays the episode. The rest are the nodes' own settings.
+"""
+
+from __future__ import annotations
+
+from ...scenario import Setting, ros_parameters
+
+
+def node_setting(name: str, default, help: str, unit: str = "", low=None, high=None,
+                 choices=None, zero: str = "") -> Setting:
+    """A node's own parameter, declared like a scenario setting (group ``node``)."""
+    return Setting(name=name, kind=type(default), default=default, help=help, group="node",
+                   unit=unit, low=low, high=high,
+                   choices=tuple(choices) if choices is not None else None, zero=zero)
+
+
+STATION_OWN = ("regions", "forecast")
+
+#: The world node: the scenario (less the station's settings and the rewards) and its own.
+WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"), skip=STATION_OWN) + [
+    node_setting("seed", 0, "seed of the flood draws and of a pair drawn at random", low=0,
+                 high=2**31 - 1),
+    node_setting("pair_index", 0, "standard (start, safe point) pair of the benchmark map",
+                 low=-1, high=99, zero="pair 0; -1 = drawn from the seed"),
+    node_setting("lockstep", False, "advance exactly one tick per command of the controller "
+                 "(deterministic) instead of tick_rate ticks per second"),
+    node_setting("tick_rate", 10.0, "real-time mode: ticks per second", "Hz", 0.1, 10000.0),
+    node_setting("controller", "agent", "the node whose cmd_move drives the robot (relative to "
+                 "the world's namespace, or absolute); the world holds the robot at the start "
+                 "until it answers; '' = any publisher"),
+    node_setting("loop", True, "start the next episode loop_delay seconds after one ends "
+                 "(same scenario), so the graph keeps running"),
+    node_setting("loop_delay", 3.0, "pause between the end of an episode and the next (loop)",
+                 "s", 0.0, 3600.0),
+    node_setting("publish_clock", False, "publish /clock (tick / tick_rate) for "
+                 "use_sim_time:=true; /clock is global: one publisher per ROS_DOMAIN_ID"),
+    node_setting("frame_id", "map", "frame of the grids, poses and paths (not empty)"),
+    node_setting("resolution", 1.0, "cell size", "m", 0.001, 1000.0),
+]
+
+#: The observation station: its two scenario settings and its rate.
+STATION: list[Setting] = ros_parameters(("sensors",), skip=("window", "sonar_range")) + [
+    node_setting("rate", 10.0, "re-broadcast rate of the latest region vector", "Hz", 0.1,
+                 1000.0),
+]
+assert [s.name for s in STATION[:2]] == list(STATION_OWN)
