@@ -3,7 +3,6 @@
 Needs the ROS wheels and the built workspace (``scripts/test.sh`` provides both and sets
 HAZARD_REQUIRE_ROS=1, so a missing piece fails instead of skipping)."""
 
-import ast
 import os
 import signal
 import subprocess
@@ -31,14 +30,13 @@ from nav_msgs.msg import OccupancyGrid
 from rclpy.executors import SingleThreadedExecutor
 
 from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map
-from hazard_sim.nodes import convert
-from hazard_sim.nodes.qos import LATCHED, STREAM
+from hazard_sim.nodes.common import convert
+from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
-from hazard_sim.nodes.world import PARAMETERS, WorldNode
+from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
-from segway_agent.nodes.agent import DEFAULT_QTABLE
-from segway_agent.policies import AStarPolicy, LearnedPolicy
-from segway_agent.qtable import load_learner
+from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables
+from segway_agent.policies import AStarPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "ros2_ws" / "install"
@@ -74,7 +72,7 @@ def engine_replay(fail_at: int):
     sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
     w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
     astar = AStarPolicy(forecast=False)
-    learned = LearnedPolicy(load_learner(DEFAULT_QTABLE)[0])
+    learned = load_tables(str(DEFAULT_QTABLE), 0)[0]  # the agent's seed 0 breaks ties
     path = [w.agent]
     while not w.done:
         if w.tick < fail_at:
@@ -206,8 +204,8 @@ def stop(proc, sig=signal.SIGINT, timeout=15):
 
 
 def test_separate_processes_switch_phases_end_and_exit_cleanly_on_sigint(ctx):
-    """Real time at 10 ticks/s so the episode outlasts start-up; the probe listens first, and
-    the agent and station start before the world, which does not wait for them."""
+    """Real time at 10 ticks/s; the probe listens first, and the agent and station start
+    before the world (which would wait for its controller anyway)."""
     ex = SingleThreadedExecutor(context=ctx)
     probe = Probe(context=ctx)
     fail = probe.create_publisher(SensorFailure, "sensor_failure", STREAM)
@@ -240,7 +238,9 @@ def test_separate_processes_switch_phases_end_and_exit_cleanly_on_sigint(ctx):
     ("hazard_sim", "world", "map_file:=/nonexistent.map", ["map_file", "/nonexistent.map"]),
     ("hazard_sim", "station", "regions:=0", ["regions"]),
     ("segway_agent", "agent", "qtable:=/nonexistent.npz", ["no such Q-table file", "/nonexistent.npz"]),
-    ("segway_agent", "agent", "regions:=4", ["observation configuration does not match", "regions"]),
+    ("segway_agent", "agent", "boarding_ticks:=-1", ["boarding_ticks"]),
+    ("hazard_sim", "world", "frame_id:=''", ["frame_id must not be empty"]),
+    ("hazard_sim", "world", "frame_id:=", ["bad ROS arguments", "frame_id"]),
 ])
 def test_bad_parameters_are_refused_with_a_clear_message(pkg, name, arg, words):
     p = start(pkg, name, arg)
@@ -255,43 +255,29 @@ def test_bad_parameters_are_refused_with_a_clear_message(pkg, name, arg, words):
     assert "Traceback" not in err
 
 
-def test_launch_file_names_real_executables_and_parameters():
-    """`launch` is not installable here: check the launch file against what the nodes declare."""
-    path = ROOT / "ros2_ws/src/segway_agent/launch/relocation.launch.py"
-    tree = ast.parse(path.read_text())
-    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "Node"]
-    found = {(kw.value.value) for c in calls for kw in c.keywords if kw.arg == "executable"}
-    assert found == {"world", "station", "agent"}
-    for pkg, e in (("hazard_sim", "world"), ("hazard_sim", "station"), ("segway_agent", "agent")):
-        exe(pkg, e)
-    assert (INSTALL / "segway_agent/share/segway_agent/launch/relocation.launch.py").exists()
-    ns = {}
-    src = path.read_text().split("def _params")[0]
-    exec(compile(ast.parse("\n".join(l for l in src.splitlines() if not l.startswith(("from launch", "import launch")))), str(path), "exec"), ns)
-    assert set(ns["WORLD_ARGS"]) <= set(PARAMETERS)
-    from hazard_sim.nodes.station import StationNode as S  # noqa: F401
-    assert set(ns["STATION_ARGS"]) == {"regions", "forecast"}
-    assert set(ns["AGENT_ARGS"]) == {"qtable", "boarding_ticks"}
-
-
-def test_realtime_world_ticks_on_its_own_and_validates_runtime_changes(ctx):
+def test_realtime_world_ticks_on_its_own_once_started_and_validates_runtime_changes(ctx):
+    """Once its controller answered (here anyone: controller ''), the real-time world ticks on
+    its own, with no further command."""
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
 
-    from hazard_msgs.msg import FloodState
+    from hazard_msgs.msg import FloodState, MoveCommand
 
     ex = SingleThreadedExecutor(context=ctx)
-    world = WorldNode(context=ctx, parameter_overrides=params({**WORLD, "lockstep": False,
+    world = WorldNode(context=ctx, parameter_overrides=params({**WORLD, "lockstep": False, "controller": "",
                                                                "tick_rate": 40.0, "publish_clock": True}))
     probe = Node("rt_probe", context=ctx)
     ticks, clocks = [], []
     probe.create_subscription(FloodState, "flood_state", lambda m: ticks.append(m.tick), STREAM)
     probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec + m.clock.nanosec * 1e-9), STREAM)
+    cmd = probe.create_publisher(MoveCommand, "cmd_move", STREAM)
     for n in (world, probe):
         ex.add_node(n)
     try:
-        assert spin_until(ex, lambda: len(ticks) >= 8, timeout=20)  # no agent: the flood still advances
-        assert ticks == sorted(ticks) and ticks[-1] >= 7
+        assert spin_until(ex, lambda: ticks and probe.count_subscribers("cmd_move") > 0, timeout=20)
+        cmd.publish(MoveCommand(action=MoveCommand.STAY, tick=0))
+        assert spin_until(ex, lambda: len(ticks) >= 8 and ticks[-1] >= 7, timeout=20)
+        assert ticks == sorted(ticks)
         assert clocks and clocks[-1] == pytest.approx(ticks[-1] / 40.0, abs=1 / 40.0 + 1e-9)
         bad = world.set_parameters([Parameter("flood_type", value="Z")])[0]
         assert not bad.successful and "flood_type must be one of" in bad.reason

@@ -101,7 +101,7 @@ HELP = __doc__ + "\nParameters (--ros-args -p name:=value):\n"
 
 
 def main(args=None) -> int:
-    return spin_node(StationNode, "station: bad parameter", args,
+    return spin_node(StationNode, "station", args,
                      help=HELP + params.help_text(STATION))
 
 

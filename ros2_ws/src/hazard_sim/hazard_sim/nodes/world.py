@@ -424,7 +424,7 @@ HELP = __doc__ + "\nParameters (--ros-args -p name:=value):\n"
 
 
 def main(args=None) -> int:
-    return spin_node(WorldNode, "world: bad parameter", args,
+    return spin_node(WorldNode, "world", args,
                      help=HELP + params.help_text(WORLD))
 
 

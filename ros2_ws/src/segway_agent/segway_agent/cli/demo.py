@@ -127,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         stopping.append("done")
         rclpy.try_shutdown()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # see hazard_sim.nodes.common.runner
 
     drv = state.get("driver")
     if drv is not None and state.get("shown") != rec.ticks and not rec.interrupted:

@@ -6,6 +6,8 @@ from them. No rclpy: the launch file imports this module.
   station's scenario settings come from :mod:`hazard_sim.scenario`.
 * :func:`params_file`: the installed ``config/relocation.yaml`` (every parameter at its
   default, with its description), via :func:`hazard_sim.scenario.params_yaml`.
+* :data:`LAUNCH_ARGUMENTS`, :func:`launch_value`, :func:`unknown_arguments`: what the launch
+  file ``relocation.launch.py`` declares and checks (tested here, where ``launch`` is absent).
 
 Regenerate the committed file (a test checks it equals what this gives)::
 
@@ -15,6 +17,7 @@ Regenerate the committed file (a test checks it equals what this gives)::
 from __future__ import annotations
 
 import argparse
+import difflib
 import sys
 from pathlib import Path
 
@@ -34,6 +37,90 @@ AGENT: list[Setting] = [
 ]
 
 GRAPH: dict[str, list[Setting]] = {"world": WORLD, "station": STATION, "agent": AGENT}
+
+#: The launch file's own arguments (name: (default, description)); params_file's default is
+#: filled in by the launch file (the installed config/relocation.yaml).
+LAUNCH_OWN = {
+    "namespace": ("", "namespace of the nodes and their topics (e.g. robot1)"),
+    "params_file": ("", "ROS 2 params file for all three nodes; arguments given here override it"),
+    "use_sim_time": ("false", "every node on /clock, which the world then publishes (tick / tick_rate)"),
+    "use_rviz": ("false", "also start RViz with the installed rviz/relocation.rviz (needs rviz2)"),
+}
+
+
+def _launch_arguments() -> dict[str, tuple[str, Setting]]:
+    """``{launch argument: (node, setting)}``: each parameter under its own name; a name two
+    nodes share is ``<node>_<name>`` for the later node (the agent's ``seed``: ``agent_seed``)."""
+    seen: set[str] = set()
+    out = {}
+    for node, settings in GRAPH.items():
+        for s in settings:
+            arg = s.name if s.name not in seen else f"{node}_{s.name}"
+            seen.add(s.name)
+            out[arg] = (node, s)
+    return out
+
+
+LAUNCH_ARGUMENTS = _launch_arguments()
+
+
+def parse_bool(arg: str, text: str) -> bool:
+    low = text.strip().lower()
+    if low not in ("true", "false", "1", "0"):
+        raise ValueError(f"launch argument {arg} must be true or false, got {text!r}")
+    return low in ("true", "1")
+
+
+def launch_value(arg: str, text: str):
+    """A launch argument's text as its parameter's type, checked against its declaration;
+    ``ValueError`` naming the argument and the value."""
+    _, setting = LAUNCH_ARGUMENTS[arg]
+    kind = setting.kind
+    if kind is bool:
+        value = parse_bool(arg, text)
+    elif kind is str:
+        value = text
+    else:
+        try:
+            value = int(text) if kind is int else float(text)
+        except ValueError:
+            want = "an integer" if kind is int else "a number"
+            raise ValueError(f"launch argument {arg} must be {want}, got {text!r}") from None
+    try:
+        return setting.check(value, where=arg)
+    except ValueError as exc:
+        raise ValueError(f"launch argument {exc}") from None
+
+
+def launch_overrides(given: dict[str, str]) -> dict[str, dict]:
+    """``{node: {parameter: value}}`` for the arguments given (non-empty)."""
+    out: dict[str, dict] = {node: {} for node in GRAPH}
+    for arg, (node, s) in LAUNCH_ARGUMENTS.items():
+        text = given.get(arg, "")
+        if text != "":
+            out[node][s.name] = launch_value(arg, text)
+    return out
+
+
+def unknown_arguments(given) -> str | None:
+    """The error text for launch arguments nobody declares (with the closest names), or None."""
+    known = list(LAUNCH_ARGUMENTS) + list(LAUNCH_OWN)
+    unknown = sorted(set(given) - set(known))
+    if not unknown:
+        return None
+    hints = []
+    for u in unknown:
+        close = difflib.get_close_matches(u, known, n=1)
+        hints.append(f"{u!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    return (f"unknown launch argument(s): {', '.join(hints)}; see: ros2 launch segway_agent "
+            f"relocation.launch.py --show-args")
+
+
+def launch_description(arg: str) -> str:
+    node, s = LAUNCH_ARGUMENTS[arg]
+    default = str(s.default).lower() if isinstance(s.default, bool) else s.default
+    return f"{node}: {s.describe()} (node default {default!r}; empty = from params_file)"
+
 
 PARAMS_FILE = Path(__file__).resolve().parents[2] / "config" / "relocation.yaml"
 

@@ -5,12 +5,15 @@
 * Ctrl-C exits 0 with no traceback, also under ``ros2 launch``: a terminal's Ctrl-C sends
   SIGINT to the whole process group and launch forwards a second one while the node is already
   cleaning up. The first SIGINT stops spinning; later ones (and SIGTERM) are ignored during the
-  clean-up. An external shutdown (SIGTERM through rclpy) exits 0 too.
+  clean-up and while the interpreter exits (SIG_IGN, which Python's finalization keeps; a Python
+  handler would be reset to the default, and the second SIGINT would kill the process with -2).
+  An external shutdown (SIGTERM through rclpy) exits 0 too.
 * A bad parameter, input file or ``--ros-args`` exits 2 with one line naming it.
 """
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
 from typing import Callable
@@ -36,8 +39,15 @@ class _Stop:
 
 
 def _first_line(exc: BaseException) -> str:
+    """One line for the user: rcl's and rclpy's wrappers around the reason dropped."""
     text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__
+    line = text[0] if text else type(exc).__name__
+    line = re.sub(r"^Failed to parse ROS arguments: ", "", line)
+    line = re.sub(r"\. Error: .*$", "", line)  # rcl's "error not set, at arguments.c:352"
+    m = re.match(r"Invalid parameter value \((.*)\) for parameter\. Reason: (.*): (\w+)$", line)
+    if m:  # rclpy's InvalidParameterValueException
+        line = m.group(2)
+    return line
 
 
 def spin_node(make_node: Callable[[], Node], name: str, args=None,
@@ -46,7 +56,12 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
     """Run one node until Ctrl-C or shutdown. ``name`` prefixes error lines; ``help`` is what
     ``--help`` prints. Returns the exit code."""
     argv = list(sys.argv if args is None else args)
-    rest = remove_ros_args(argv)[1:]
+    try:
+        rest = remove_ros_args(argv)[1:]
+    except rclpy._rclpy_pybind11.RCLError as exc:  # e.g. -p frame_id:= (no value)
+        print(f"{name}: bad ROS arguments: {_first_line(exc)} (write -p name:=value)",
+              file=sys.stderr)
+        return 2
     if any(a in ("-h", "--help") for a in rest):
         print(help or f"{name}: a node of the hazard-relocation graph")
         return 0
@@ -69,7 +84,8 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except errors as exc:
-        print(f"{name}: {_first_line(exc)}", file=sys.stderr)
+        what = "bad parameter: " if isinstance(exc, ParameterException) else ""
+        print(f"{name}: {what}{_first_line(exc)}", file=sys.stderr)
         code = 2
     finally:
         stop.stopping = True  # from here on a SIGINT changes nothing
@@ -82,5 +98,7 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
             pass
         finally:
             signal.signal(signal.SIGTERM, old_term)
-            # SIGINT stays ignored: a late one from launch must not raise during interpreter exit
+            # A late SIGINT (launch forwards one) must not kill the exiting interpreter: Python
+            # resets its own handlers to the default (die) at finalization, but not SIG_IGN.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     return code
