@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -108,26 +107,21 @@ def main(argv: list[str] | None = None) -> int:
         if tty and args.fps > 0 and not final:
             time.sleep(1.0 / args.fps)  # the operator's pause: a lockstep graph simply waits
 
-    stopping = []
+    from hazard_sim.nodes.common.runner import StopFlag, quiet_exit
 
-    def on_sigint(signum, frame):  # the first Ctrl-C stops the run; more change nothing
-        if not stopping:
-            stopping.append(signum)
-            raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, on_sigint)
+    flag = StopFlag().install()  # Ctrl-C ends the run (and prints what ran); more change nothing
     rclpy.init(args=full)
     try:
         rec = run_graph(world=world, station=station, agent=agent, fail_at=args.fail_at,
                         restore_at=args.restore_at, timeout=args.timeout, record_frames=True,
-                        on_tick=show, record=str(args.record) if args.record else None)
+                        on_tick=show, record=str(args.record) if args.record else None,
+                        stop=lambda: flag.stopping)
     except KeyboardInterrupt:  # before the graph was up
         print("\ninterrupted", file=sys.stderr)
         return 0
     finally:
-        stopping.append("done")
         rclpy.try_shutdown()
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # see hazard_sim.nodes.common.runner
+        quiet_exit()  # see hazard_sim.nodes.common.runner
 
     drv = state.get("driver")
     if drv is not None and state.get("shown") != rec.ticks and not rec.interrupted:

@@ -303,15 +303,15 @@ class AgentNode(Node):
             phase = self.machine.phase
             if phase.terminal:
                 return
+        if not self._checked and self._same_tick("proximity", "sonar", "hazard_regions"):
+            self._checked = True  # once per episode, in any phase: say so before Insurance
+            why = self._observation_mismatch()
+            if why is not None:
+                self.get_logger().warning(f"observation does not match the Q-tables: {why}; "
+                                          f"Insurance would stay put")
         if phase == Phase.PERCEPTION:
             if not self._same_tick("hazard_regions"):
                 return
-            if not self._checked and self._same_tick("proximity", "sonar"):
-                self._checked = True
-                why = self._observation_mismatch()
-                if why is not None:  # say so now, not only when the sensors fail
-                    self.get_logger().warning(f"observation does not match the Q-tables: {why}; "
-                                              f"Insurance would stay put")
             tr = self.machine.on_regions(bytes(self.latest["hazard_regions"].regions), t)
             if tr is None:
                 self._command(MoveCommand.STAY, t)

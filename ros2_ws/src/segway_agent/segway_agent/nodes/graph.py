@@ -178,12 +178,14 @@ def params(d: dict) -> list[Parameter]:
 def run_graph(world: dict | None = None, agent: dict | None = None, station: dict | None = None,
               fail_at: int | None = None, restore_at: int | None = None, timeout: float = 120.0,
               record_frames: bool = False, on_tick=None, context=None,
-              immediate: bool = False, record: str | None = None) -> GraphRecord:
+              immediate: bool = False, record: str | None = None,
+              stop: Callable[[], bool] | None = None) -> GraphRecord:
     """Start the three nodes and a driver in this process, spin until the episode ends and the
     agent reports a terminal phase (or ``timeout`` seconds), and return the record. Needs
     ``rclpy.init()`` to have been called (on ``context``). The world runs one episode (lockstep
     and no loop unless ``world`` says otherwise). ``record``: also record every topic of the
-    graph to this MCAP file (see :mod:`segway_agent.nodes.recorder`)."""
+    graph to this MCAP file (see :mod:`segway_agent.nodes.recorder`). ``stop``: polled between
+    spins; True ends the run early (Ctrl-C), as does a shutdown of the context."""
     world = {"lockstep": True, "loop": False, **(world or {})}
     kw = {"context": context} if context is not None else {}
     nodes = []
@@ -206,6 +208,8 @@ def run_graph(world: dict | None = None, agent: dict | None = None, station: dic
         grace = None
         try:
             while time.monotonic() < end:
+                if stop is not None and stop():
+                    raise KeyboardInterrupt
                 executor.spin_once(timeout_sec=0.05)
                 if driver.done and driver.phase_done:
                     break

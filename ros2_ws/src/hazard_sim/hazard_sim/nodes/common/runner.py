@@ -4,10 +4,11 @@
   without starting anything; another non-ROS argument exits 2 naming it.
 * Ctrl-C exits 0 with no traceback, also under ``ros2 launch``: a terminal's Ctrl-C sends
   SIGINT to the whole process group and launch forwards a second one while the node is already
-  cleaning up. The first SIGINT stops spinning; later ones (and SIGTERM) are ignored during the
-  clean-up and while the interpreter exits (SIG_IGN, which Python's finalization keeps; a Python
-  handler would be reset to the default, and the second SIGINT would kill the process with -2).
-  An external shutdown (SIGTERM through rclpy) exits 0 too.
+  cleaning up. SIGINT and SIGTERM only set a flag (no KeyboardInterrupt raised in the middle of
+  rclpy's C++ calls, where it turns into a RuntimeError); the spin loop checks it, as it checks
+  rclpy's own shutdown. Later signals are ignored during the clean-up and while the interpreter
+  exits (SIG_IGN, which Python's finalization keeps; a Python handler would be reset to the
+  default, and the second SIGINT would kill the process with -2).
 * A bad parameter, input file or ``--ros-args`` exits 2 with one line naming it.
 """
 
@@ -20,22 +21,30 @@ from typing import Callable
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 
-class _Stop:
-    """SIGINT handler: the first one raises KeyboardInterrupt, later ones are ignored."""
+class StopFlag:
+    """SIGINT/SIGTERM handler that only records the request (rclpy's handler chains to it)."""
 
     def __init__(self) -> None:
         self.stopping = False
 
-    def __call__(self, signum, frame) -> None:
-        if self.stopping:
-            return
+    def __call__(self, signum=None, frame=None) -> None:
         self.stopping = True
-        raise KeyboardInterrupt
+
+    def install(self) -> "StopFlag":
+        signal.signal(signal.SIGINT, self)
+        signal.signal(signal.SIGTERM, self)
+        return self
+
+
+def quiet_exit() -> None:
+    """Ignore SIGINT/SIGTERM from here on (kept through interpreter finalization)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -69,9 +78,9 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
         print(f"{name}: unknown argument(s) {' '.join(rest)!r} (parameters go after --ros-args: "
               f"--ros-args -p name:=value; see --help)", file=sys.stderr)
         return 2
-    stop = _Stop()
-    signal.signal(signal.SIGINT, stop)  # rclpy's handler chains to this one
+    stop = StopFlag().install()  # before rclpy.init, whose handlers chain to it
     node = None
+    executor = None
     code = 0
     try:
         try:
@@ -80,7 +89,10 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
             print(f"{name}: bad ROS arguments: {_first_line(exc)}", file=sys.stderr)
             return 2
         node = make_node()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.stopping and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except errors as exc:
@@ -88,17 +100,13 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
         print(f"{name}: {what}{_first_line(exc)}", file=sys.stderr)
         code = 2
     finally:
-        stop.stopping = True  # from here on a SIGINT changes nothing
-        old_term = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        quiet_exit()  # a forwarded SIGINT during the clean-up or the exit changes nothing
         try:
+            if executor is not None:
+                executor.shutdown()
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
-        except KeyboardInterrupt:  # pragma: no cover - the handler no longer raises
+        except KeyboardInterrupt:  # pragma: no cover - nothing raises it any more
             pass
-        finally:
-            signal.signal(signal.SIGTERM, old_term)
-            # A late SIGINT (launch forwards one) must not kill the exiting interpreter: Python
-            # resets its own handlers to the default (die) at finalization, but not SIG_IGN.
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
     return code
