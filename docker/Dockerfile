@@ -4,6 +4,7 @@
 #   docker build -f docker/Dockerfile -t hazard-relocation .
 #   docker run --rm -v "$PWD/out:/out" hazard-relocation                  # the main job, GIF in ./out
 #   docker run --rm -it hazard-relocation ros2 launch segway_agent relocation.launch.py
+#   docker run --rm -v "$PWD/out:/out" hazard-relocation ros2 run segway_agent demo --record /out/episode.mcap
 #   docker run --rm -it hazard-relocation bash                          # ros2 topic pub ... by hand
 FROM ros:jazzy-ros-base
 
@@ -19,8 +20,9 @@ RUN apt-get update \
  && rosdep install --from-paths src --ignore-src --rosdistro jazzy -y \
  && apt-get install -y --no-install-recommends python3-pip \
  && rm -rf /var/lib/apt/lists/*
-# gymnasium has no rosdep key; only hazard_sim.env (the Gymnasium environment) needs it
-RUN pip3 install --no-cache-dir --break-system-packages 'gymnasium>=1.0,<2'
+# no rosdep keys: gymnasium (only hazard_sim.env needs it) and mcap (demo --record)
+RUN pip3 install --no-cache-dir --break-system-packages 'gymnasium>=1.0,<2' \
+      'mcap>=1.1,<2' 'mcap-ros2-support>=0.5,<1'
 RUN source /opt/ros/jazzy/setup.bash \
  && colcon build --cmake-args -DBUILD_TESTING=OFF \
  && rm -rf build log

@@ -16,7 +16,6 @@ import sys
 import textwrap
 import time
 import xml.dom.minidom
-from pathlib import Path
 
 import pytest
 

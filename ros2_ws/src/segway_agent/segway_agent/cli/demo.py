@@ -110,7 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     from hazard_sim.nodes.common.runner import StopFlag, quiet_exit
 
     flag = StopFlag().install()  # Ctrl-C ends the run (and prints what ran); more change nothing
-    rclpy.init(args=full)
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)  # the flag stops it
     try:
         rec = run_graph(world=world, station=station, agent=agent, fail_at=args.fail_at,
                         restore_at=args.restore_at, timeout=args.timeout, record_frames=True,

@@ -4,9 +4,9 @@
   without starting anything; another non-ROS argument exits 2 naming it.
 * Ctrl-C exits 0 with no traceback, also under ``ros2 launch``: a terminal's Ctrl-C sends
   SIGINT to the whole process group and launch forwards a second one while the node is already
-  cleaning up. SIGINT and SIGTERM only set a flag (no KeyboardInterrupt raised in the middle of
-  rclpy's C++ calls, where it turns into a RuntimeError); the spin loop checks it, as it checks
-  rclpy's own shutdown. Later signals are ignored during the clean-up and while the interpreter
+  cleaning up. SIGINT and SIGTERM only set a flag, checked between callbacks: no KeyboardInterrupt
+  in the middle of rclpy's C++ calls (where it turns into a RuntimeError), and no context shut
+  down under a running callback (rclpy's own handlers, turned off, would do that). Later signals are ignored during the clean-up and while the interpreter
   exits (SIG_IGN, which Python's finalization keeps; a Python handler would be reset to the
   default, and the second SIGINT would kill the process with -2).
 * A bad parameter, input file or ``--ros-args`` exits 2 with one line naming it.
@@ -23,11 +23,13 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 
 class StopFlag:
-    """SIGINT/SIGTERM handler that only records the request (rclpy's handler chains to it)."""
+    """SIGINT/SIGTERM handler that only records the request (with rclpy's own handlers off:
+    ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``)."""
 
     def __init__(self) -> None:
         self.stopping = False
@@ -78,13 +80,15 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
         print(f"{name}: unknown argument(s) {' '.join(rest)!r} (parameters go after --ros-args: "
               f"--ros-args -p name:=value; see --help)", file=sys.stderr)
         return 2
-    stop = StopFlag().install()  # before rclpy.init, whose handlers chain to it
+    stop = StopFlag().install()
     node = None
     executor = None
     code = 0
     try:
         try:
-            rclpy.init(args=argv)
+            # rclpy's own handlers would shut the context down under a running callback (its
+            # next publish then raises); the flag ends the loop between callbacks instead
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         except rclpy._rclpy_pybind11.RCLError as exc:  # e.g. -p frame_id:= (no value)
             print(f"{name}: bad ROS arguments: {_first_line(exc)}", file=sys.stderr)
             return 2
