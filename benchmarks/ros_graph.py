@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """ROS graph speed: ticks per second of the whole graph (world, station, agent over real DDS
 topics on loopback) in lockstep, per map size, and the delay from a /sensor_failure publish to
-the agent's phase change (wall time and ticks). All nodes on one executor in one process (one
-core). Prints figures only.
+the agent's phase change (wall time and ticks), and a /sensor_failure storm (a second node
+publishing 1000 msg/s, half of them with future ticks, at an agent whose graph runs in real time):
+messages handled per second, pending schedule and transition history after it. All nodes on one
+executor in one process (one core). Prints figures only.
 
-    source scripts/activate.sh && python benchmarks/ros_graph.py [--episodes 3]
+    source scripts/activate.sh && python benchmarks/ros_graph.py [--episodes 3] [--storm-only]
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128])
     ap.add_argument("--episodes", type=int, default=3, help="episodes (pairs) per size")
+    ap.add_argument("--storm-only", action="store_true", help="only the /sensor_failure storm")
+    ap.add_argument("--storm-seconds", type=float, default=5.0)
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -35,6 +39,9 @@ def main() -> int:
           f"one core, lockstep, flood A, A* in the Action phase")
     print(f"{'size':>5} {'episodes':>8} {'ticks':>6} {'ticks/s':>8}   (steady state, start-up excluded)")
     try:
+        storm(ctx, args.storm_seconds)
+        if args.storm_only:
+            return 0
         for size in args.sizes:
             ticks = secs = 0.0
             for pair in range(args.episodes):
@@ -59,6 +66,71 @@ def main() -> int:
     finally:
         rclpy.try_shutdown(context=ctx)
     return 0
+
+
+def storm(ctx, seconds: float, rate: float = 1000.0) -> None:
+    """An operator gone wild: 1000 SensorFailure msg/s at the agent of a running graph."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from hazard_msgs.msg import SensorFailure
+    from hazard_sim.nodes.common.qos import STREAM
+    from hazard_sim.nodes.station import StationNode
+    from hazard_sim.nodes.world import WorldNode
+    from segway_agent.nodes.agent import MAX_SCHEDULED, AgentNode
+    from segway_agent.nodes.graph import params
+    from segway_agent.phases import HISTORY
+
+    ex = SingleThreadedExecutor(context=ctx)
+    agent = AgentNode(context=ctx)
+    handled = [0]
+    inner = agent._on_failure
+
+    def counting(msg):
+        handled[0] += 1
+        inner(msg)
+    list(agent.subscriptions)[-1].callback = counting  # sensor_failure: the last one created
+    nodes = [agent, StationNode(context=ctx),
+             WorldNode(context=ctx, parameter_overrides=params({"tick_rate": 10.0, "flood_type": "A",
+                                                                "flood_speed": 0.01, "loop_delay": 0.5})),
+             Node("storm", context=ctx)]
+    pub = nodes[-1].create_publisher(SensorFailure, "sensor_failure", STREAM)
+    for n in nodes:
+        ex.add_node(n)
+    try:
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        sent, t0 = 0, time.monotonic()
+        ticks0 = 0
+        seen = [0]
+        state_cb = next(s for s in agent.subscriptions if s.topic_name.endswith("flood_state"))
+        inner_state = state_cb.callback
+
+        def counting_ticks(msg):
+            seen[0] += 1
+            inner_state(msg)
+        state_cb.callback = counting_ticks
+        while time.monotonic() - t0 < seconds:
+            due = int((time.monotonic() - t0) * rate)
+            while sent < due:
+                pub.publish(SensorFailure(failed=bool(sent % 2), tick=(1000 + sent) if sent % 4 == 0 else 0))
+                sent += 1
+            ex.spin_once(timeout_sec=0.0005)
+        for _ in range(200):
+            ex.spin_once(timeout_sec=0.005)
+        print(f"sensor_failure storm: {sent} sent in {seconds:g} s ({rate:.0f}/s), the agent handled "
+              f"{handled[0]} ({100 * handled[0] / max(sent, 1):.0f} %); world ticks meanwhile "
+              f"{seen[0] - ticks0} flood_state messages (10/s expected); pending schedule "
+              f"{len(agent.scheduled)} (cap {MAX_SCHEDULED}), phase history "
+              f"{len(agent.machine.history)} transitions (cap {HISTORY})", flush=True)
+    finally:
+        for n in nodes:
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ topic              type                        QoS      what
 ``safe_zone``      nav_msgs/OccupancyGrid      latched  safe-zone cells 100, others 0
 ``goal``           geometry_msgs/PoseStamped   latched  the safe point the Action phase may head for
 ``flood``          nav_msgs/OccupancyGrid      latched  hazard now 100, dry 0; every tick
-``trail``          nav_msgs/Path               latched  the robot's cells so far this episode
+``trail``          nav_msgs/Path               latched  the robot's cells so far (<= 10 Hz, and at the end)
 ``flood_forecast`` hazard_msgs/FloodForecast   latched  arrival-time field, once per episode
 ``flood_state``    hazard_msgs/FloodState      stream   tick, flood type, flooded cells
 ``proximity``      hazard_msgs/ProximityGrid   stream   the robot's n x n window
@@ -70,6 +70,7 @@ PARAMETERS = {s.name: s for s in WORLD}
 SCENARIO_NAMES = [n for n in PARAMETERS if n in Scenario.__dataclass_fields__]
 NEXT_EPISODE = set(SCENARIO_NAMES) | {"seed", "pair_index"}
 REPUBLISH = {"frame_id", "resolution"}
+TRAIL_PERIOD = 0.1  # [s] the trail (nav_msgs/Path) is re-published at most this often
 WARN_EVERY = 2.0  # [s] throttle of repeated warnings (rogue publishers, stale commands)
 
 
@@ -104,6 +105,7 @@ class WorldNode(Node):
         self._ended_at: float | None = None
         self._trail = Path()
         self._trail_cells: list[tuple[int, int]] = []
+        self._trail_sent = 0.0
 
         self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
         self.pub_safe = self.create_publisher(OccupancyGrid, "safe_zone", LATCHED)
@@ -232,6 +234,7 @@ class WorldNode(Node):
         else:  # frame or resolution changed: the per-tick grids and the trail too
             self._trail.poses = [convert.cell_pose(c, w.map.height, header, res)
                                  for c in self._trail_cells]
+            self._trail_sent = 0.0
             self.publish_tick()
 
     def _header(self) -> Header:
@@ -267,8 +270,13 @@ class WorldNode(Node):
         if len(self._trail_cells) <= w.tick:  # one pose per tick (a heartbeat re-sends a tick)
             self._trail_cells.append(w.agent)
             self._trail.poses.append(pose)
-        self._trail.header = header
-        self.pub_trail.publish(self._trail)
+        now = time.monotonic()
+        if w.tick == 0 or w.done or now - self._trail_sent >= TRAIL_PERIOD:
+            # the whole path each time: at most 10 times a second, so a fast lockstep graph
+            # does not serialize a growing path on every tick (and at the episode's start/end)
+            self._trail_sent = now
+            self._trail.header = header
+            self.pub_trail.publish(self._trail)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=header.stamp))
         if w.tick == 0 or w.done:

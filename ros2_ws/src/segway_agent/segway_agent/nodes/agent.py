@@ -86,6 +86,7 @@ class AgentNode(Node):
         self.key: tuple[str, int] | None = None  # (run_id, episode) of the world's episode
         self.max_steps = 0
         self.acted_tick = -1
+        self._last_cmd: MoveCommand | None = None
         self._mismatch: str | None = None
         self._checked = False  # the observation was checked against the tables this episode
         self._replans = -1
@@ -149,6 +150,11 @@ class AgentNode(Node):
     # --- inputs ------------------------------------------------------------------------------
     def _store(self, name):
         def cb(msg):
+            if name == "flood_state" and self._last_cmd is not None and msg.tick == self.acted_tick \
+                    and (msg.run_id, msg.episode) == self.key:
+                # the world re-sends a tick only while it has no command for it: ours was lost
+                # (e.g. sent before the world's subscription matched); send it again
+                self.pub_cmd.publish(self._last_cmd)
             self.latest[name] = msg
             if name in ("map", "safe_zone"):
                 self.latest.pop(name + "_array", None)
@@ -183,7 +189,7 @@ class AgentNode(Node):
         same = failed == self.machine.sensors_failed
         t = self.machine.on_sensor_failure(failed, tick, reason)
         if t is not None:
-            self._publish(t)
+            self._publish(t, throttle=True)  # every change on /phase; a storm's logs throttled
         elif not same:
             what = "failure" if failed else "restore"
             phase = self.machine.phase
@@ -215,12 +221,13 @@ class AgentNode(Node):
         self.machine.reset(keep_sensors=True)
         self.astar.reset()
         self.acted_tick = -1
+        self._last_cmd = None
         self._mismatch = None
         self._checked = False
-        for name in PER_TICK:  # drop what an older episode (or a dead world) sent
-            m = self.latest.get(name)
-            if m is not None and (getattr(m, "episode", None) != msg.episode or
-                                  getattr(m, "run_id", msg.run_id) != msg.run_id):
+        for name in PER_TICK:  # drop what an older episode (or a dead world) sent; pose and
+            m = self.latest.get(name)  # flood carry no episode, but match by stamp (_same_tick)
+            if m is not None and hasattr(m, "episode") and (
+                    m.episode != msg.episode or getattr(m, "run_id", msg.run_id) != msg.run_id):
                 del self.latest[name]
         sensors = "; sensors still failed" if self.machine.sensors_failed else ""
         if first:
@@ -233,15 +240,17 @@ class AgentNode(Node):
         self._publish_plan(None)
         self._maybe_act()
 
-    def _publish(self, t: Transition) -> None:
+    def _publish(self, t: Transition, throttle: bool = False) -> None:
         msg = AgentPhase(phase=int(t.phase), previous=int(t.previous), reason=t.reason, tick=t.tick)
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self._frame()
         self.pub_phase.publish(msg)
-        if t.phase == t.previous:
-            self.get_logger().info(f"phase {t.phase.name} (tick {t.tick}): {t.reason}")
+        text = (f"phase {t.phase.name} (tick {t.tick}): {t.reason}" if t.phase == t.previous else
+                f"phase {t.previous.name} -> {t.phase.name} (tick {t.tick}): {t.reason}")
+        if throttle:  # its own call site, so throttling never hides another kind of change
+            self.get_logger().info(text, throttle_duration_sec=0.5)
         else:
-            self.get_logger().info(f"phase {t.previous.name} -> {t.phase.name} (tick {t.tick}): {t.reason}")
+            self.get_logger().info(text)
 
     def _frame(self) -> str:
         m = self.latest.get("map")
@@ -359,6 +368,7 @@ class AgentNode(Node):
         msg = MoveCommand(action=int(action), tick=tick, controller=self.name)
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self._frame()
+        self._last_cmd = msg
         self.pub_cmd.publish(msg)
 
 
