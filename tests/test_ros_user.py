@@ -602,3 +602,27 @@ def test_agent_names_the_field_when_the_tables_do_not_fit_the_messages():
 def test_package_manifests_are_well_formed():
     for pkg in ("hazard_msgs", "hazard_sim", "segway_agent"):
         xml.dom.minidom.parse(str(PKG / pkg / "package.xml"))  # a '--' in a comment breaks colcon
+
+
+def test_a_second_clock_publisher_is_named_in_a_warning(ctx):
+    """/clock is global: two namespaced graphs with publish_clock:=true would both publish it.
+    The README says one per domain; the world warns when it sees another."""
+    worlds = [WorldNode(context=ctx, namespace=ns,
+                        parameter_overrides=params({"lockstep": True, "publish_clock": True}))
+              for ns in ("/robot1", "/robot2")]
+    g = Graph(ctx, *worlds)
+    warned = []
+
+    class Log:
+        def warning(self, text, **kw):
+            warned.append(text)
+
+        def __getattr__(self, name):
+            return lambda *a, **k: None
+    try:
+        assert g.spin(lambda: worlds[0].count_publishers("/clock") == 2, timeout=10)
+        worlds[0].get_logger = lambda: Log()
+        worlds[0]._watch_graph()
+        assert any("/clock is global" in w for w in warned), warned
+    finally:
+        g.close()
