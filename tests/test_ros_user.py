@@ -626,3 +626,26 @@ def test_a_second_clock_publisher_is_named_in_a_warning(ctx):
         assert any("/clock is global" in w for w in warned), warned
     finally:
         g.close()
+
+
+def test_realtime_world_pauses_while_its_controller_is_gone(ctx):
+    probe = PhaseProbe(ctx)
+    world = WorldNode(context=ctx, parameter_overrides=params({"tick_rate": 20.0, "flood_speed": 0.05,
+                                                               "loop": False}))
+    agent = AgentNode(context=ctx)
+    g = Graph(ctx, probe, world, StationNode(context=ctx), agent)
+    try:
+        assert g.spin(lambda: probe.states and probe.states[-1].tick >= 3, timeout=20)
+        g.ex.remove_node(agent)
+        g.nodes.remove(agent)
+        agent.destroy_node()
+        assert g.spin(lambda: "waiting for the controller" in probe.outcomes[-1].reason, timeout=10)
+        held = world.world.tick
+        g.spin(lambda: False, timeout=1.0)  # 20 ticks' worth
+        assert world.world.tick == held and not world.world.done
+        back = AgentNode(context=ctx)
+        g.nodes.append(back)
+        g.ex.add_node(back)
+        assert g.spin(lambda: world.world.tick > held + 2 or world.world.done, timeout=20)
+    finally:
+        g.close()

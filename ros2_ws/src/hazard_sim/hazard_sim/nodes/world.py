@@ -353,12 +353,21 @@ class WorldNode(Node):
     def _on_timer(self) -> None:
         if not self._controller_ready or self.world.done:
             return
-        if self.count_publishers(self.pub_cmd_name) == 0:
+        if not self._controller_present():
             self._set_ready(False, f"episode {self.episode}: paused at tick {self.world.tick}: "
-                                   f"{self._who()} has gone (no publisher on cmd_move)")
+                                   f"{self._who()} has gone (not publishing cmd_move)")
             return
         action, self._pending = self._pending, None
         self._apply(action)
+
+    def _cmd_publishers(self) -> set[str]:
+        return {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.get_publishers_info_by_topic(self.pub_cmd_name)}
+
+    def _controller_present(self) -> bool:
+        if self.controller:
+            return self.controller in self._cmd_publishers()
+        return self.count_publishers(self.pub_cmd_name) > 0
 
     @property
     def pub_cmd_name(self) -> str:
@@ -382,9 +391,7 @@ class WorldNode(Node):
     def _watch_graph(self) -> None:
         log = self.get_logger()
         if self.controller:
-            others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                             for i in self.get_publishers_info_by_topic(self.pub_cmd_name)}
-                            - {self.controller})
+            others = sorted(self._cmd_publishers() - {self.controller})
             if others:
                 log.warning(f"cmd_move has publishers besides the controller {self.controller}: "
                             f"{', '.join(others)}; their commands are ignored",
