@@ -168,7 +168,7 @@ def test_realtime_world_waits_for_its_controller_then_ticks(ctx):
             g.nodes.append(n)
             g.ex.add_node(n)
         assert g.spin(lambda: probe.seen(P.ACTION) and probe.states[-1].tick >= 3, timeout=20)
-        assert probe.outcomes[-1].reason == "running"
+        assert g.spin(lambda: probe.outcomes[-1].reason == "running", timeout=5)
         action_at = next(m.tick for m in probe.phases if m.phase == P.ACTION)
         assert action_at == 0  # the agent saw the episode from its first tick
     finally:
@@ -191,7 +191,7 @@ def test_loop_restarts_the_episode_and_a_late_failure_applies_to_the_next(ctx):
         assert g.spin(lambda: probe.seen(P.INSURANCE, n), timeout=20)
         ins = next(m for m in probe.phases[n:] if m.phase == P.INSURANCE)
         assert ins.previous == P.PERCEPTION and ins.tick == 0 and "already failed" in ins.reason
-        assert len({(o.run_id, o.episode) for o in probe.outcomes}) >= 2
+        assert g.spin(lambda: len({(o.run_id, o.episode) for o in probe.outcomes}) >= 2, timeout=10)
     finally:
         g.close()
 
@@ -259,7 +259,7 @@ def test_world_restarted_under_a_running_agent(ctx):
         w = start("hazard_sim", "world", "lockstep:=true", "loop:=false")
         assert g.spin(lambda: probe.seen(P.SUCCEEDED, n) or probe.seen(P.FAILED, n), timeout=40), \
             [m.reason for m in probe.phases[n:]]
-        assert len({o.run_id for o in probe.outcomes}) == 3
+        assert g.spin(lambda: len({o.run_id for o in probe.outcomes}) == 3, timeout=10)
     finally:
         g.close()
         results = stop_all([*others, w])
