@@ -20,7 +20,7 @@ it. Then fail and restore the sensors by hand (add the namespace if you gave one
 
 import os
 
-from ament_index_python.packages import get_package_share_directory
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable,
                             Shutdown)
@@ -61,6 +61,10 @@ def _setup(context):
                     on_exit=Shutdown(reason=f"the {node} node exited"))
                for node in GRAPH]
     if rviz:
+        try:
+            get_package_share_directory("rviz2")
+        except PackageNotFoundError:
+            raise RuntimeError("use_rviz:=true needs rviz2 (e.g. apt install ros-jazzy-rviz2)") from None
         prefix = "/" + ns.strip("/") if ns.strip("/") else ""
         actions.append(Node(package="rviz2", executable="rviz2", name="rviz2", namespace=ns,
                             output="log", arguments=["-d", RVIZ_CONFIG],
