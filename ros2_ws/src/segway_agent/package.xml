@@ -19,7 +19,6 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>rosidl_runtime_py</exec_depend>
   <!-- use_rviz:=true needs rviz2 (ros-jazzy-rviz2), left out of the dependencies on purpose -->
   <!-- demo with record: the mcap and mcap-ros2-support packages (pip, no rosdep key) -->
   <exec_depend>python3-numpy</exec_depend>

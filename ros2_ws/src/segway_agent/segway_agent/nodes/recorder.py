@@ -13,12 +13,13 @@ The file is written atomically when the recorder is closed.
 
 from __future__ import annotations
 
+import importlib
 import io
+import os
 import re
 from collections import Counter
 from pathlib import Path as FsPath
 
-from ament_index_python.packages import get_package_share_directory
 from rclpy.node import Node
 
 from hazard_sim.fileio import atomic_write_bytes
@@ -49,7 +50,13 @@ SEPARATOR = "=" * 80
 
 
 def _msg_file(pkg: str, name: str) -> FsPath:
-    return FsPath(get_package_share_directory(pkg)) / "msg" / f"{name}.msg"
+    """``share/<pkg>/msg/<name>.msg`` in the first prefix of AMENT_PREFIX_PATH that has it."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        path = FsPath(prefix) / "share" / pkg / "msg" / f"{name}.msg"
+        if prefix and path.is_file():
+            return path
+    raise FileNotFoundError(f"{pkg}/msg/{name}.msg not found under AMENT_PREFIX_PATH (source the "
+                            f"workspace's setup first)")
 
 
 def _dependencies(text: str, pkg: str) -> list[str]:
@@ -91,8 +98,9 @@ def message_definition(type_name: str) -> str:
 
 
 def _message_class(type_name: str):
-    from rosidl_runtime_py.utilities import get_message
-    return get_message(type_name)
+    """``pkg/msg/Name`` -> the Python message class (what rosidl_runtime_py.get_message does)."""
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 class BagRecorder(Node):
