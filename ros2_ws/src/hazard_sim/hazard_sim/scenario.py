@@ -181,11 +181,12 @@ class Scenario:
         return self.max_steps or None
 
     def load_map(self):
-        """The :class:`GridMap` (``map_file``) or the :class:`BenchmarkMap` of the scenario."""
+        """The :class:`GridMap` (``map_file``, checked playable: a start that can reach the safe
+        zone) or the :class:`BenchmarkMap` of the scenario."""
         from .generator import benchmark_map
-        from .grid import GridMap
+        from .grid import load_playable
         if self.map_file:
-            return GridMap.load(self.map_file)
+            return load_playable(self.map_file)
         return benchmark_map(self.size, self.density, self.map_index)
 
     # --- plain data ----------------------------------------------------------------------------

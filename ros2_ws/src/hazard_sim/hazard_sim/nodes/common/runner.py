@@ -1,0 +1,116 @@
+"""The one ``main()`` every node uses (the ros2/demos pattern, hardened for ``ros2 launch``).
+
+* ``--help`` / ``-h`` (before ``--ros-args``) prints the node's help and parameters and exits 0
+  without starting anything; another non-ROS argument exits 2 naming it.
+* Ctrl-C exits 0 with no traceback, also under ``ros2 launch``: a terminal's Ctrl-C sends
+  SIGINT to the whole process group and launch forwards a second one while the node is already
+  cleaning up. SIGINT and SIGTERM only set a flag, checked between callbacks: no KeyboardInterrupt
+  in the middle of rclpy's C++ calls (where it turns into a RuntimeError), and no context shut
+  down under a running callback (rclpy's own handlers, turned off, would do that). Later signals are ignored during the clean-up and while the interpreter
+  exits (SIG_IGN, which Python's finalization keeps; a Python handler would be reset to the
+  default, and the second SIGINT would kill the process with -2).
+* A bad parameter, input file or ``--ros-args`` exits 2 with one line naming it.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+
+class StopFlag:
+    """SIGINT/SIGTERM handler that only records the request (with rclpy's own handlers off:
+    ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``)."""
+
+    def __init__(self) -> None:
+        self.stopping = False
+
+    def __call__(self, signum=None, frame=None) -> None:
+        self.stopping = True
+
+    def install(self) -> "StopFlag":
+        signal.signal(signal.SIGINT, self)
+        signal.signal(signal.SIGTERM, self)
+        return self
+
+
+def quiet_exit() -> None:
+    """Ignore SIGINT/SIGTERM from here on (kept through interpreter finalization)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _first_line(exc: BaseException) -> str:
+    """One line for the user: rcl's and rclpy's wrappers around the reason dropped."""
+    text = str(exc).strip().splitlines()
+    line = text[0] if text else type(exc).__name__
+    line = re.sub(r"^Failed to parse ROS arguments: ", "", line)
+    line = re.sub(r"\. Error: .*$", "", line)  # rcl's "error not set, at arguments.c:352"
+    m = re.match(r"Invalid parameter value \((.*)\) for parameter\. Reason: (.*): (\w+)$", line)
+    if m:  # rclpy's InvalidParameterValueException
+        line = m.group(2)
+    return line
+
+
+def spin_node(make_node: Callable[[], Node], name: str, args=None,
+              errors: tuple[type[BaseException], ...] = (ParameterException, ValueError),
+              help: str = "") -> int:
+    """Run one node until Ctrl-C or shutdown. ``name`` prefixes error lines; ``help`` is what
+    ``--help`` prints. Returns the exit code."""
+    argv = list(sys.argv if args is None else args)
+    try:
+        rest = remove_ros_args(argv)[1:]
+    except rclpy._rclpy_pybind11.RCLError as exc:  # e.g. -p frame_id:= (no value)
+        print(f"{name}: bad ROS arguments: {_first_line(exc)} (write -p name:=value)",
+              file=sys.stderr)
+        return 2
+    if any(a in ("-h", "--help") for a in rest):
+        print(help or f"{name}: a node of the hazard-relocation graph")
+        return 0
+    if rest:
+        print(f"{name}: unknown argument(s) {' '.join(rest)!r} (parameters go after --ros-args: "
+              f"--ros-args -p name:=value; see --help)", file=sys.stderr)
+        return 2
+    stop = StopFlag().install()
+    node = None
+    executor = None
+    code = 0
+    try:
+        try:
+            # rclpy's own handlers would shut the context down under a running callback (its
+            # next publish then raises); the flag ends the loop between callbacks instead
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except rclpy._rclpy_pybind11.RCLError as exc:  # e.g. -p frame_id:= (no value)
+            print(f"{name}: bad ROS arguments: {_first_line(exc)}", file=sys.stderr)
+            return 2
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.stopping and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except errors as exc:
+        what = "bad parameter: " if isinstance(exc, ParameterException) else ""
+        print(f"{name}: {what}{_first_line(exc)}", file=sys.stderr)
+        code = 2
+    finally:
+        quiet_exit()  # a forwarded SIGINT during the clean-up or the exit changes nothing
+        try:
+            if executor is not None:
+                executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except KeyboardInterrupt:  # pragma: no cover - nothing raises it any more
+            pass
+    return code
