@@ -92,3 +92,56 @@ def test_local_ray_gives_the_same_results_and_listens_on_loopback_only():
     assert addrs and set(addrs) <= {"127.0.0.1", "::1", "::ffff:127.0.0.1"}, addrs
     import ray
     assert not ray.is_initialized()  # the backend shut down the Ray it started
+
+
+def _bench(tmp_path, name, *extra):
+    from segway_agent.cli.benchmark import main as bench
+    out = tmp_path / name
+    argv = ["--sizes", "16", "--densities", "sparse", "--floods", "B", "D", "--methods", "double-q",
+            "random", "--iterations", "10", "--pairs", "3", "--workers", "2", "--quiet",
+            "--out", str(out), *extra]
+    assert bench(argv) == 0
+    return out
+
+
+def test_benchmark_results_are_bit_identical_on_every_backend(tmp_path):
+    _ray_or_skip()
+    pool = _bench(tmp_path, "pool")
+    inline = _bench(tmp_path, "inline", "--workers", "1")
+    ray_out = _bench(tmp_path, "ray", "--backend", "ray")
+    for name in ("results.csv", "curves.csv"):
+        ref = (pool / name).read_bytes()
+        assert (inline / name).read_bytes() == ref and (ray_out / name).read_bytes() == ref, name
+    # every task's result was written on the driver, one file per task
+    assert len(list((ray_out / "cells").glob("*.json"))) == 4
+
+
+def test_benchmark_on_ray_stops_on_ctrl_c_keeps_finished_tasks_and_resumes(tmp_path):
+    """A terminal's Ctrl-C (SIGINT to the whole process group, Ray's processes included)."""
+    import re
+    import signal
+    import subprocess
+    import sys
+
+    from test_errors import BENCH, _env, _wait_for
+    _ray_or_skip()
+    cmd = [sys.executable, "-m", "segway_agent.cli.benchmark", *BENCH, "--backend", "ray",
+           "--out", str(tmp_path)]
+    cells = tmp_path / "cells"
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(), start_new_session=True)
+    _wait_for(lambda: (cells / "32-sparse-A-random.json").exists(), proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert sorted(p.name for p in cells.glob("*.json")) == ["32-sparse-A-random.json"]
+    m = re.search(r"interrupted: (\d+) of 2 tasks are finished and kept", err)
+    assert m and int(m.group(1)) == 1, err
+    again = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=_env(), start_new_session=True)
+    first = again.stdout.readline()
+    os.killpg(again.pid, signal.SIGINT)
+    _, err2 = again.communicate(timeout=120)
+    assert "2 tasks (1 already done)" in first, first + err2
+    assert again.returncode == 130 and "Traceback" not in err2, err2

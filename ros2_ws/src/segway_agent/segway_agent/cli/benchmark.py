@@ -31,23 +31,19 @@ import io
 import json
 import math
 import os
-import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import replace
-from multiprocessing import get_context
 from pathlib import Path
 
-from hazard_sim.clierrors import (SEED, CliError, check_output_folder, error_message, int_range,
-                                  sigint_ignored)
+from hazard_sim.clierrors import (SEED, CliError, check_output_folder, error_message, int_range)
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import BENCHMARK_SIZES
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text, remove_stale_temporaries
 from hazard_sim.scenario import arg_type
 
+from ..backends import BACKENDS, TaskFailed, make_backend
 from ..evaluation import evaluate
 from ..policies import ALIASES, LearnedPolicy, make_policy
 from ..training import DEFAULT_LEARNER, TrainConfig, train
@@ -75,7 +71,8 @@ def task_signature(task: dict) -> str:
 
 
 def run_task(task: dict) -> dict:
-    """One method on one cell (runs in a worker process)."""
+    """One method on one cell (runs in a worker: a process of the pool or a Ray worker).
+    Its training checkpoints go under ``task["runs"]`` on the worker's machine."""
     t0 = time.perf_counter()
     size, density, flood, method = task["size"], task["density"], task["flood"], task["method"]
     base: TrainConfig = TrainConfig.from_dict(task["train"])
@@ -97,10 +94,8 @@ def run_task(task: dict) -> dict:
                       pairs=task["pairs"], seed=cfg.seed)
     row.update(ev.to_dict())
     row["seconds"] = time.perf_counter() - t0
-    out = {"row": row, "curve": curve, "signature": task_signature(task)}
-    atomic_write_text(Path(task["cells"]) / f"{task_id(size, density, flood, method)}.json",
-                      json.dumps(out, indent=1) + "\n")
-    return out
+    # the driver writes it (cells/<task>.json) as it arrives: the same wherever the task ran
+    return {"row": row, "curve": curve, "signature": task_signature(task)}
 
 
 def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
@@ -143,7 +138,8 @@ def write_outputs(out: Path, results: list[dict], meta: dict, reported: dict) ->
                   key=lambda r: (r["size"], DENSITY_ORDER.index(r["density"]), r["flood"],
                                  METHODS.index(r["method"])))
     cols = ["size", "density", "flood", "method", "success_rate", "ci95_low", "ci95_high",
-            "successes", "episodes", "mean_ticks", "final_epoch_success", "states", "seconds"]
+            "successes", "episodes", "mean_ticks", "final_epoch_success", "states"]
+    # no timings in results.csv: the file is bit-identical on a rerun and on every backend
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
     w.writeheader()
@@ -247,6 +243,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=SEED, default=0)
     ap.add_argument("--workers", type=int_range(1, 256), default=os.cpu_count() or 1,
                     help="worker processes (default: all cores)")
+    ap.add_argument("--backend", choices=BACKENDS, default="process",
+                    help="where tasks run: process (a local pool of --workers processes; the "
+                         "default) or ray (a local Ray with --workers CPUs on 127.0.0.1, or the "
+                         "cluster at --address; needs requirements-sweeps.txt)")
+    ap.add_argument("--address", help="with --backend ray: join the Ray cluster at HOST:PORT")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--reported", type=Path, help="the report's numbers (default docs/reported-success-rates.csv)")
     ap.add_argument("--quiet", action="store_true")
@@ -274,66 +275,23 @@ def _finished_on_disk(out: Path, tasks: list[dict]) -> list[dict]:
     return done
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers itself)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _stop_pool(pool: ProcessPoolExecutor, futures) -> None:
-    """Stop now: cancel what has not started and terminate the workers (a task in progress
-    leaves its last training checkpoint, which the next run resumes; a finished task's file is
-    complete, written atomically)."""
-    for f in futures:
-        f.cancel()
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    pool.shutdown(wait=True, cancel_futures=True)
-    for proc in procs:
-        proc.join(5)
-        if proc.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
-            proc.kill()
-            proc.join(5)
-
-
-def _run_pool(todo: list[dict], workers: int, finished) -> None:
-    """Run ``todo`` on ``workers`` spawned processes, calling ``finished`` with each result.
-    Any exception (Ctrl-C, SIGTERM, a failed task) stops the pool promptly."""
-    pool, futures = None, {}
+def _run(todo: list[dict], args, out: Path, finished) -> None:
+    """Run ``todo`` on the chosen backend; each result is written to ``cells/`` here, on the
+    driver, as it arrives (atomically), then handed to ``finished``. Any exception (Ctrl-C,
+    SIGTERM, a failed task) stops the workers promptly (see :mod:`segway_agent.backends`)."""
+    workers = max(1, min(args.workers, len(todo))) if args.backend == "process" else args.workers
     try:
-        # The workers must not take Ctrl-C from their first instruction on (a SIGINT to the
-        # process group during their start-up would print tracebacks): they are spawned while
-        # SIGINT is ignored here, which exec passes on (Python then leaves it ignored), and the
-        # initializer keeps it so. The price: a Ctrl-C in the few milliseconds of spawning is
-        # dropped (blocking it instead does not help: numpy's BLAS threads would take it).
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
-            pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                                       initializer=_ignore_sigint)
-            for t in todo:
-                futures[pool.submit(run_task, t)] = t
-        finally:
-            signal.signal(signal.SIGINT, old)
-        for f in as_completed(futures):
-            t = futures[f]
-            try:
-                res = f.result()
-            except BrokenProcessPool:
-                raise CliError("a worker process died (killed, or out of memory?)") from None
-            except Exception as exc:  # noqa: BLE001 - expected ones become one line
-                msg = error_message(exc)
-                if msg is None:
-                    raise
-                raise CliError(f"task {task_id(t['size'], t['density'], t['flood'], t['method'])}: "
-                               f"{msg}") from None
-            finished(res)
-    except BaseException:
-        if pool is not None:
-            with sigint_ignored():  # pressing Ctrl-C again must not leave workers behind
-                _stop_pool(pool, futures)
-        raise
-    pool.shutdown(wait=True)
+        with make_backend(args.backend, workers, args.address) as be:
+            for i, res in be.imap(run_task, todo):
+                atomic_write_text(_cell_file(out, todo[i]), json.dumps(res, indent=1) + "\n")
+                finished(res)
+    except TaskFailed as exc:
+        t = todo[exc.index]
+        msg = error_message(exc.error)
+        if msg is None:
+            raise exc.error from None
+        raise CliError(f"task {task_id(t['size'], t['density'], t['flood'], t['method'])}: "
+                       f"{msg}") from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -415,11 +373,8 @@ def _main(args, state: dict) -> int:
             bar.update(1)
 
     try:
-        if args.workers == 1 or len(todo) <= 1:
-            for t in todo:
-                finished(run_task(t))
-        else:
-            _run_pool(todo, min(args.workers, len(todo)), finished)
+        if todo:
+            _run(todo, args, out, finished)
     finally:
         if bar is not None:
             bar.close()
