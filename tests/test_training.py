@@ -124,21 +124,27 @@ def test_evaluate_cli(tmp_path, capsys):
     assert "not a Q-table file" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("learner, rule, bounded", [("double_q", "random", False),
-                                                     ("double_q", "alternate", True), ("q", "random", False)])
-def test_fused_training_loop_equals_the_generic_one(learner, rule, bounded):
-    """The fast path inlines act/update: same tables, same successes, same RNG state."""
+@pytest.mark.parametrize("learner, rule, bounded, backoff", [
+    ("double_q", "random", False, "none"), ("double_q", "alternate", True, "none"),
+    ("q", "random", False, "none"), ("double_q", "random", False, "layout+near"),
+    ("double_q", "alternate", True, "near"), ("q", "random", False, "layout")])
+def test_fused_training_loop_equals_the_generic_one(learner, rule, bounded, backoff):
+    """The fast path inlines act/update: same tables (every level), same successes, same RNG
+    state."""
     import numpy as np
 
     from hazard_sim import FloodConfig, HazardWorld, benchmark_map
+    from hazard_sim.sensors import SensorConfig
     from segway_agent.learners import LearnerConfig, make_learner
-    from segway_agent.training import run_training_episode
+    from segway_agent.training import learner_abstraction, run_training_episode
 
     results = []
     for fast in (True, False):
         bm = benchmark_map(16, "sparse", 0)
         w = HazardWorld(bm.map, FloodConfig("E", ping_rate=0.05), rewards=TrainConfig().rewards)
-        lr = make_learner(learner, 8, LearnerConfig(alpha=0.4, update_rule=rule, bounded=bounded), seed=3)
+        cfg = LearnerConfig(alpha=0.4, update_rule=rule, bounded=bounded, backoff=backoff)
+        lr = make_learner(learner, 8, cfg, seed=3,
+                          abstraction=learner_abstraction(cfg, SensorConfig()))
         rng = np.random.default_rng(5)
         wins = []
         for _ in range(300):

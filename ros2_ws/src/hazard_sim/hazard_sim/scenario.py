@@ -138,6 +138,8 @@ class Scenario:
     sonar_range: int = _s(8, "sonar range cap", "sensors", "cells", 1, 255)
     regions: int = _s(2, "observation station regions per side (k x k)", "sensors", low=1, high=64)
     forecast: int = _s(8, "observation station forecast horizon", "sensors", "ticks", 0, 10_000_000)
+    station: bool = _s(True, "the observation station's region vector is part of the observation "
+                       "(false: the report's E = (F, S), proximity window and sonar only)", "sensors")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")
@@ -149,9 +151,16 @@ class Scenario:
                                high=1e6)
     reward_timeout: float = _s(0.0, "reward when the step limit is reached", "rewards", low=-1e6,
                                high=1e6)
-    reward_progress: float = _s(0.02, "progress reward per move closer to the safe zone "
-                                "(uses the free-path distance the robot does not observe; 0 = the "
-                                "report's sparse reward)", "rewards", "1/cell", -1e6, 1e6)
+    reward_progress: float = _s(0.02, "progress reward w * (d(s) - d(s')) per step, d = free-path "
+                                "distance to the safe zone, which the robot does not observe; NOT "
+                                "potential-based when gamma < 1 (0 = the report's sparse reward)",
+                                "rewards", "1/cell", -1e6, 1e6)
+    reward_potential: float = _s(0.0, "potential-based shaping weight w (Ng et al. 1999): "
+                                 "gamma * Phi(s') - Phi(s) per step with Phi = -w * d and Phi = 0 "
+                                 "at terminal states; leaves the optimal policy unchanged (0 = off)",
+                                 "rewards", "1/cell", -1e6, 1e6)
+    reward_potential_gamma: float = _s(0.95, "the gamma of the potential-based shaping term (must "
+                                       "equal the learner's discount)", "rewards", low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         for s in SETTINGS.values():
@@ -167,7 +176,7 @@ class Scenario:
     def sensor_config(self):
         from .sensors import SensorConfig
         return SensorConfig(window=self.window, sonar_range=self.sonar_range,
-                            regions=self.regions, forecast=self.forecast)
+                            regions=self.regions, forecast=self.forecast, station=self.station)
 
     def reward_config(self):
         from .world import Rewards

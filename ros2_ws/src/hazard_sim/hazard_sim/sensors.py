@@ -46,6 +46,7 @@ class SensorConfig:
     sonar_range: int = SETTINGS["sonar_range"].default
     regions: int = SETTINGS["regions"].default
     forecast: int = SETTINGS["forecast"].default
+    station: bool = SETTINGS["station"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):  # ranges: hazard_sim.scenario
@@ -53,11 +54,13 @@ class SensorConfig:
 
     @property
     def key_size(self) -> int:
-        """Length [bytes] of the observation key: window cells + 4 sonar + k*k regions."""
-        return self.window ** 2 + 4 + self.regions ** 2
+        """Length [bytes] of the observation key: window cells + 4 sonar (+ k*k regions when
+        ``station``)."""
+        return self.window ** 2 + 4 + (self.regions ** 2 if self.station else 0)
 
     def to_dict(self) -> dict:
-        return {f.name: int(getattr(self, f.name)) for f in fields(self)}
+        return {f.name: (bool(v) if isinstance(v, bool) else int(v))
+                for f in fields(self) for v in [getattr(self, f.name)]}
 
     @classmethod
     def from_dict(cls, data: dict) -> "SensorConfig":
@@ -150,9 +153,71 @@ class ObservationStation:
         return (y * self.k // h) * self.k + (x * self.k // w)
 
 
-def observation_key(proximity, sonar, station) -> bytes:
+def observation_key(proximity, sonar, station=b"") -> bytes:
     """The partial observation E = (F, S, station) as the bytes tabular learners index by:
     the ``n*n`` window codes (row-major, north first), the 4 sonar ranges (N, E, S, W), the
-    ``k*k`` region codes. ``HazardWorld.key()`` is a fast path for the same bytes; the ROS agent
-    builds them from messages with this function."""
+    ``k*k`` region codes (pass ``b""`` for the report's E = (F, S), ``station=False``).
+    ``HazardWorld.key()`` is a fast path for the same bytes; the ROS agent builds them from
+    messages with this function."""
     return bytes(proximity) + bytes(sonar) + bytes(station)
+
+
+KEY_LEVELS = ("near", "layout")
+
+
+def key_abstraction(levels: str, cfg: SensorConfig):
+    """The coarser keys of an observation key, for the learners' back-off levels.
+
+    ``levels`` is ``near``, ``layout`` or ``layout+near`` (finest first). Both drop the sonar
+    and the station vector (whose changes at fixed ticks act as a clock):
+
+    * ``near``: the 3 x 3 cell codes around the agent (free / obstacle / hazard), plus one byte
+      of water directions: bit 0 hazard somewhere in the window north of the agent's row, bit 1
+      east of its column, bit 2 south, bit 3 west. 10 bytes for ``n >= 3``.
+    * ``layout``: the window with hazard read as free (where the buildings are), plus ``near``.
+      It carries "this place" across water patterns; ``near`` carries "water next door, go the
+      other way" across places.
+
+    Returns ``f(key) -> tuple of bytes``, one per level, finest first.
+    """
+    names = levels.split("+")
+    if levels not in ("near", "layout", "layout+near"):
+        raise ValueError(f"key levels must be near, layout or layout+near, got {levels!r}")
+    n = cfg.window
+    c = n // 2
+    nn = n * n
+    rows3 = [(r * n + max(0, c - 1), r * n + min(n, c + 2)) for r in range(max(0, c - 1), min(n, c + 2))]
+    (a0, b0), (a1, b1), (a2, b2) = (rows3 + [(0, 0)] * 3)[:3]
+    north, south = c * n, (c + 1) * n
+    west_cols, east_cols = tuple(range(c)), tuple(range(c + 1, n))
+    dry = bytes.maketrans(b"\x02", b"\x00")
+    H = b"\x02"
+    dirs = [bytes((w,)) for w in range(16)]
+
+    def near(k: bytes) -> bytes:
+        win = k[:nn]
+        w = 0
+        if H in win:
+            if H in win[:north]:
+                w = 1
+            if H in win[south:]:
+                w |= 4
+            for j in east_cols:
+                if H in win[j::n]:
+                    w |= 2
+                    break
+            for j in west_cols:
+                if H in win[j::n]:
+                    w |= 8
+                    break
+        return win[a0:b0] + win[a1:b1] + win[a2:b2] + dirs[w]
+
+    if names == ["near"]:
+        return lambda k: (near(k),)
+    if names == ["layout"]:
+        return lambda k: (k[:nn].translate(dry) + near(k),)
+
+    def both(k: bytes) -> tuple:
+        nr = near(k)
+        return (k[:nn].translate(dry) + nr, nr)
+    return both

@@ -21,13 +21,19 @@ Rewards (:class:`Rewards`, all configurable): ``success`` (1) on reaching safety
 was blocked, and ``timeout`` (0) on truncation. The defaults stay in [0, 1], as the report's
 bounded Q-learning needs; with them the return of an episode is 1 for a rescue and 0 otherwise.
 
-``progress`` (default 0) adds potential-based shaping (Ng, Harada & Russell 1999) to every
-step: ``progress * (d(s) - d(s'))``, where ``d`` is the length [moves] of the shortest free
-path from the agent's cell to the safe zone, ignoring water. The environment computes ``d``;
-the agent never observes it. The shaping terms of any path telescope to
-``progress * (d(start) - d(end))``, so a loop earns nothing and the best policy does not
-change, but a learner gets a signal long before its first rescue. With ``progress > 0`` the
-rewards are no longer within [0, 1].
+``progress`` (default 0) adds a *progress reward* to every step: ``progress * (d(s) - d(s'))``,
+where ``d`` is the length [moves] of the shortest free path from the agent's cell to the safe
+zone, ignoring water. The environment computes ``d``; the agent never observes it. This is NOT
+potential-based shaping when the learner discounts (gamma < 1): Ng, Harada & Russell (1999)
+need ``gamma * Phi(s') - Phi(s)``, with ``Phi = 0`` at terminal states, for the optimal policy to
+be unchanged. The undiscounted terms of a path sum to ``progress * (d(start) - d(end))``, but the
+discounted return a learner maximises weights early progress more than late, and a death next
+to the safe zone keeps the progress it earned, so the term changes what is optimal.
+
+``potential`` (default 0) is the true potential-based shaping: ``potential_gamma * Phi(s') -
+Phi(s)`` with ``Phi(s) = -potential * d(s)`` and ``Phi = 0`` at terminal states (success and
+failure; a timeout is not terminal and bootstraps). Set ``potential_gamma`` to the learner's
+gamma. With either term the rewards are no longer within [0, 1].
 """
 
 from __future__ import annotations
@@ -70,6 +76,8 @@ class Rewards:
     blocked: float = 0.0
     timeout: float = 0.0
     progress: float = 0.0
+    potential: float = 0.0
+    potential_gamma: float = 0.95
 
     def __post_init__(self) -> None:
         for f in fields(self):  # ranges: hazard_sim.scenario (reward_<name>)
@@ -79,7 +87,8 @@ class Rewards:
     @property
     def bounded(self) -> bool:
         """True when every reward the world can give lies in [0, 1]."""
-        return self.progress == 0 and all(0.0 <= getattr(self, f.name) <= 1.0 for f in fields(self))
+        return self.progress == 0 and self.potential == 0 and all(
+            0.0 <= getattr(self, n) <= 1.0 for n in ("success", "failure", "step", "blocked", "timeout"))
 
     def to_dict(self) -> dict:
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
@@ -179,9 +188,10 @@ class HazardWorld:
         # per action: dx, dy, padded-index step, padded-index step of dy alone
         self._moves = tuple((dx, dy, dy * self._W + dx, dy * self._W) for dx, dy in ACTIONS)
         self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
+        self._use_station = self.sensors.station
         self._start_cells = self._default_start_cells()
         self._zone_dist: list[float] | None = None
-        if self.rewards.progress:
+        if self.rewards.progress or self.rewards.potential:
             zd = np.full(static.shape, 0.0)
             zd[p:p + h, p:p + w] = np.minimum(zone_distance(gmap), 4 * (w + h))
             self._zone_dist = zd.ravel().tolist()
@@ -319,8 +329,14 @@ class HazardWorld:
         self.advance()
         st = self.status
         rw = self.rewards
-        shaping = 0.0 if self._zone_dist is None else \
-            rw.progress * (self._zone_dist[i0] - self._zone_dist[self._i])
+        if self._zone_dist is None:
+            shaping = 0.0
+        else:
+            d0, d1 = self._zone_dist[i0], self._zone_dist[self._i]
+            shaping = rw.progress * (d0 - d1)
+            if rw.potential:  # gamma * Phi(s') - Phi(s), Phi = -w d, Phi(terminal) = 0
+                end = st == Status.SUCCEEDED or st == Status.FAILED
+                shaping += rw.potential * (d0 - (0.0 if end else rw.potential_gamma * d1))
         if st == Status.SUCCEEDED:
             return rw.success + shaping, True, False
         if st == Status.FAILED:
@@ -348,9 +364,13 @@ class HazardWorld:
     def key(self) -> bytes:
         """The partial observation E = (F, S, station) as compact bytes, for tabular learners:
         ``n*n`` window codes, 4 sonar ranges, ``k*k`` region codes (``sensors.key_size``);
-        equal to ``sensors.observation_key(proximity(), sonar(), station_vector())``."""
+        equal to ``sensors.observation_key(proximity(), sonar(), station_vector())``. With
+        ``sensors.station`` false, the report's E = (F, S): no region codes."""
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
+        if not self._use_station:
+            return (self._code[r:r + self._n, c:c + self._n].tobytes()
+                    + self._sonar_bytes[self._y * self.map.width + self._x])
         return (self._code[r:r + self._n, c:c + self._n].tobytes()
                 + self._sonar_bytes[self._y * self.map.width + self._x]
                 + self.station.vector_bytes(self.tick))

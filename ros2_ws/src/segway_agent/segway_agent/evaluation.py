@@ -4,12 +4,18 @@ Episode ``(map i, pair j)`` of a cell always starts from the map's standard pair
 its flood (E's pings) from ``SeedSequence([seed, size, density, flood, i, j])``, so every method
 faces exactly the same episodes. Success rate = successes / episodes; the 95 % interval is
 Wilson's.
+
+Validation pairs (``split="validation"``): per benchmark map, 100 more (start, safe point) pairs
+drawn, seeded, from the same start and safe pools, none equal to a standard pair, with their own
+flood draws. Every design and hyperparameter choice is made on them; the standard pairs are
+only for the final numbers, so nothing is tuned on the episodes it is scored on.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -54,17 +60,57 @@ class EvalResult:
                 "outcomes": self.outcomes}
 
 
+SPLITS = ("standard", "validation")
+VALIDATION_ENTROPY = 0x7A11D  # the validation pairs' own seed stream
+
+
 def episode_rng(seed: int, size: int, density: str, flood: str, map_index: int,
-                pair_index: int) -> np.random.Generator:
-    ss = np.random.SeedSequence([seed, size, ("sparse", "dense").index(density), ord(flood),
-                                 map_index, pair_index])
-    return np.random.default_rng(ss)
+                pair_index: int, split: str = "standard") -> np.random.Generator:
+    key = [seed, size, ("sparse", "dense").index(density), ord(flood), map_index, pair_index]
+    if split == "validation":
+        key.append(VALIDATION_ENTROPY)
+    return np.random.default_rng(np.random.SeedSequence(key))
+
+
+@lru_cache(maxsize=256)
+def _validation_pairs(size: int, density: str, index: int, n: int) -> np.ndarray:
+    bm = benchmark_map(size, density, index)
+    rng = np.random.default_rng(np.random.SeedSequence(
+        [VALIDATION_ENTROPY, size, ("sparse", "dense").index(density), index]))
+    standard = {tuple(int(v) for v in p) for p in bm.pairs}
+    out, seen = [], set()
+    for _ in range(1000 * n):
+        si, gi = rng.integers(len(bm.start_pool)), rng.integers(len(bm.safe_pool))
+        p = (*(int(v) for v in bm.start_pool[si]), *(int(v) for v in bm.safe_pool[gi]))
+        if p in standard or p in seen:
+            continue
+        seen.add(p)
+        out.append(p)
+        if len(out) == n:
+            break
+    arr = np.array(out, np.int16).reshape(-1, 4)
+    arr.setflags(write=False)
+    return arr
+
+
+def validation_pairs(size: int, density: str, index: int, n: int = 100) -> np.ndarray:
+    """``int16 (n, 4)`` validation pairs ``(start_x, start_y, safe_x, safe_y)`` of benchmark map
+    ``index``: drawn (seeded) from its start and safe pools, distinct, none a standard pair."""
+    return _validation_pairs(int(size), density, int(index), int(n))
+
+
+def pairs_of(bm, split: str, n: int = 100) -> np.ndarray:
+    """The map's standard pairs or its validation pairs."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+    return bm.pairs if split == "standard" else validation_pairs(bm.size, bm.density, bm.index, n)
 
 
 def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pairs: int = 100,
-             seed: int = 0) -> EvalResult:
-    """Run ``make()``'s policy on ``pairs`` standard pairs of each benchmark map in ``maps`` of
-    the scenario's size and density, under its flood, sensors, rewards and step limit."""
+             seed: int = 0, split: str = "standard") -> EvalResult:
+    """Run ``make()``'s policy on ``pairs`` standard (or validation) pairs of each benchmark
+    map in ``maps`` of the scenario's size and density, under its flood, sensors, rewards and
+    step limit."""
     fc = scenario.flood_config()
     size, density = scenario.size, scenario.density
     sensors, rewards, max_steps = scenario.sensor_config(), scenario.reward_config(), scenario.steps_limit
@@ -75,9 +121,11 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
         bm = benchmark_map(size, density, i)
         world = HazardWorld(bm.map, fc, sensors, rewards, max_steps)
         policy = make()
-        for j in range(min(pairs, len(bm.pairs))):
-            sx, sy, gx, gy = (int(v) for v in bm.pairs[j])
-            world.reset(episode_rng(seed, size, density, fc.kind, i, j), start=(sx, sy), goal=(gx, gy))
+        pp = pairs_of(bm, split, max(pairs, 100))
+        for j in range(min(pairs, len(pp))):
+            sx, sy, gx, gy = (int(v) for v in pp[j])
+            world.reset(episode_rng(seed, size, density, fc.kind, i, j, split), start=(sx, sy),
+                        goal=(gx, gy))
             policy.reset(world)
             act = policy.act
             while not world.done:

@@ -33,6 +33,34 @@ so with rewards in [0, 1] and ``Q`` starting in [0, 1), upward steps shrink as `
 Q-learning (Watkins): one table, ``target = r + gamma * max_a' Q(s', a')``; the baseline whose
 maximisation bias Double Q-learning fixes.
 
+Back-off levels (``backoff``): generalisation that is still Double Q-learning
+------------------------------------------------------------------------------
+An exact observation key that was never updated reads ``q_init`` for every action, so the greedy
+policy picks at random there. With ``backoff`` the learner also keeps tables for coarser keys,
+given by an *abstraction* (a callable ``state -> (coarser, ..., coarsest)`` the caller supplies;
+:func:`hazard_sim.sensors.key_abstraction` for the hazard world). Each estimator (``QA``, ``QB``;
+Q-learning's ``Q``) is then a back-off table: ``Q_X(s)`` is the row of the finest level whose
+key of ``s`` is in ``X``'s table at that level, else ``q_init``. The rule is unchanged, applied to
+these estimators: the coin picks ``X``, ``a* = argmax Q_X(s')``, ``target = r + gamma *
+Q_Y(s', a*)`` (``r`` on terminal transitions), and every level's entry of ``X`` at ``s`` moves
+toward that one target by ``alpha``. A level's row is created (first update) as a copy of the
+row the estimator read at the next coarser level, so a new fine key starts from what the coarse
+key has learned rather than from ``q_init``. With ``backoff="none"`` there is one level and the
+learner is exactly the tabular one. ``tables`` holds every level's tables, level-major:
+``tables[level * n_tables + X]``.
+
+Per-state action sets (``action_count``): an optional callable ``state -> k`` restricting the
+actions of a state to ``0 .. k-1`` (exploration, the greedy choice and the bootstrap max / arg max
+all use only those), as Sutton & Barto's Example 6.7 needs (two actions in A, many in B).
+
+Fast episode loop
+-----------------
+:meth:`TabularLearner.run_episode` plays and learns one whole episode from two callables,
+``step(a) -> (reward, terminated, truncated)`` and ``key() -> state``. With a constant learning
+rate, epsilon decayed per episode and no action sets it runs an inlined loop with the same
+arithmetic and the same random draws in the same order as ``act`` / ``update`` (a test checks
+that both give identical tables, successes and RNG state).
+
 Truncated episodes (a time limit) are not terminal: pass ``terminal=False`` and the learner
 bootstraps from ``s'`` as usual. Terminal transitions bootstrap nothing.
 
@@ -53,12 +81,19 @@ import math
 import random
 from operator import add
 from dataclasses import asdict, dataclass, field
-from typing import Hashable
+from typing import Callable, Hashable
 
 from hazard_sim.config import check_known
 
 State = Hashable
 UPDATE_RULES = ("random", "alternate")
+# back-off levels for the hazard world's key (what each means: hazard_sim.sensors.key_abstraction)
+BACKOFF = ("none", "near", "layout", "layout+near")
+
+
+def backoff_levels(backoff: str) -> int:
+    """Number of levels, the exact key included (``none``: 1)."""
+    return 1 if backoff == "none" else 1 + len(backoff.split("+"))
 
 
 def _opt(default, help: str, **extra):
@@ -97,6 +132,7 @@ class LearnerConfig:
     alpha: learning rate (0, 1]. alpha_visits: omega >= 0 for ``alpha / n**omega`` (0 = constant).
     gamma: discount [0, 1]. q_init: initial value of every entry. bounded: the report's eq. 3.
     update_rule: Double-Q's table choice, ``random`` (coin) or ``alternate``.
+    backoff: back-off levels (see the module docstring; ``none`` = plain tabular).
     """
 
     alpha: float = _opt(0.2, "learning rate, in (0, 1]")
@@ -106,6 +142,10 @@ class LearnerConfig:
     bounded: bool = _opt(False, "the report's bounded TD step (eq. 3)")
     update_rule: str = _opt("random", "Double-Q table choice: a coin (van Hasselt) or alternate "
                             "(the report's interleaving)", choices=UPDATE_RULES)
+    backoff: str = _opt("none", "back-off levels: coarser keys learned by the same rule and read "
+                        "where the exact key is unknown (none; near: 3x3 cells + water directions; "
+                        "layout: the window's obstacles + near; layout+near: both)",
+                        choices=BACKOFF)
     epsilon: EpsilonSchedule = _opt(EpsilonSchedule(), "exploration schedule", prefix="eps")
 
     def __post_init__(self) -> None:
@@ -119,6 +159,8 @@ class LearnerConfig:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma!r}")
         if not math.isfinite(self.q_init):
             raise ValueError(f"q_init must be finite, got {self.q_init!r}")
+        if self.backoff not in BACKOFF:
+            raise ValueError(f"backoff must be one of {BACKOFF}, got {self.backoff!r}")
         if self.update_rule not in UPDATE_RULES:
             raise ValueError(f"update_rule must be one of {UPDATE_RULES}, got {self.update_rule!r}")
 
@@ -132,31 +174,73 @@ class LearnerConfig:
 
 
 class TabularLearner:
-    """What both learners share: the tables, epsilon-greedy, tie-breaking, counters."""
+    """What both learners share: the (back-off) tables, epsilon-greedy, tie-breaking, counters,
+    and the fast episode loop."""
 
     kind = "abstract"
-    n_tables = 1
+    n_tables = 1  # estimators (Double-Q: 2)
 
-    def __init__(self, n_actions: int, config: LearnerConfig | None = None, seed: int | None = 0):
+    def __init__(self, n_actions: int, config: LearnerConfig | None = None, seed: int | None = 0,
+                 abstraction: Callable[[State], tuple] | None = None,
+                 action_count: Callable[[State], int] | None = None):
         if not isinstance(n_actions, int) or n_actions < 1:
             raise ValueError(f"n_actions must be an int >= 1, got {n_actions!r}")
         self.n_actions = n_actions
         self.config = config if config is not None else LearnerConfig()
+        self.n_levels = backoff_levels(self.config.backoff)
+        if self.n_levels > 1 and abstraction is None:
+            raise ValueError(f"backoff {self.config.backoff!r} needs an abstraction (a callable "
+                             f"state -> tuple of {self.n_levels - 1} coarser states)")
+        self.abstraction = abstraction if self.n_levels > 1 else None
+        self.action_count = action_count
         self.rng = random.Random(seed)
-        self.tables: list[dict] = [{} for _ in range(self.n_tables)]
-        self.visits: list[dict] = [{} for _ in range(self.n_tables)]
+        self.tables: list[dict] = [{} for _ in range(self.n_tables * self.n_levels)]
+        self.visits: list[dict] = [{} for _ in range(self.n_tables * self.n_levels)]
         self.epsilon = self.config.epsilon.start
         self.decays = 0
         self.episodes = 0
         self.updates = 0
+        self._next_table = 0
         self._zero = (float(self.config.q_init),) * n_actions
         self._alpha_const = self.config.alpha if self.config.alpha_visits == 0.0 else None
         self._bounded = self.config.bounded
 
+    # --- levels --------------------------------------------------------------------------------
+    def level_keys(self, state: State) -> tuple:
+        """``(state, coarser, ..., coarsest)``: the key of ``state`` at every level."""
+        if self.abstraction is None:
+            return (state,)
+        return (state, *self.abstraction(state))
+
+    def estimator(self, e: int) -> list[dict]:
+        """Estimator ``e``'s tables, finest level first."""
+        return self.tables[e::self.n_tables]
+
+    def _row(self, e: int, ks: tuple):
+        """Estimator ``e``'s row for the level keys ``ks``: the finest level that has it."""
+        for tab, k in zip(self.tables[e::self.n_tables], ks):
+            row = tab.get(k)
+            if row is not None:
+                return row
+        return self._zero
+
+    def level_of(self, state: State) -> int:
+        """The level whose values the policy reads at ``state`` (``n_levels`` if none has it)."""
+        ks = self.level_keys(state)
+        nt = self.n_tables
+        for lv, k in enumerate(ks):
+            if any(k in self.tables[lv * nt + e] for e in range(nt)):
+                return lv
+        return self.n_levels
+
     # --- values and actions ------------------------------------------------------------------
     def values(self, state: State) -> list[float]:
-        """The action values the behaviour policy is greedy on (Double-Q: ``QA + QB``)."""
+        """The action values the behaviour policy is greedy on (Double-Q: ``QA + QB``), over the
+        state's actions (all ``n_actions`` unless ``action_count`` says fewer)."""
         raise NotImplementedError
+
+    def _n(self, state: State) -> int:
+        return self.n_actions if self.action_count is None else self.action_count(state)
 
     def _argmax(self, q) -> int:
         """Index of the largest value, ties broken uniformly at random (seeded)."""
@@ -175,7 +259,7 @@ class TabularLearner:
             if self.config.epsilon.decay_every == "step":
                 self._decay()
             if self.rng.random() < self.epsilon:
-                return int(self.rng.random() * self.n_actions)
+                return int(self.rng.random() * self._n(state))
         return self._argmax(self.values(state))
 
     def _decay(self) -> None:
@@ -200,33 +284,248 @@ class TabularLearner:
         return self.config.alpha / counts[action] ** omega
 
     def update(self, s: State, a: int, r: float, s2: State, terminal: bool) -> float:
-        """Learn from one transition; returns the TD error (target - Q before the update)."""
+        """Learn from one transition; returns the TD error (target - Q before the update) at the
+        finest level."""
         raise NotImplementedError
 
-    def _apply(self, t: int, s: State, a: int, target: float) -> float:
-        row = self.tables[t].get(s)
-        if row is None:
-            row = self.tables[t][s] = list(self._zero)
-        q = row[a]
-        err = target - q
-        step = (self._alpha_const if self._alpha_const is not None else self._alpha(t, s, a)) * err
-        if self._bounded:
-            step *= 1.0 - q
-        row[a] = q + step
+    def _apply(self, e: int, ks: tuple, a: int, target: float) -> float:
+        """Move estimator ``e``'s entry ``(s, a)`` toward ``target`` at every level."""
+        nt = self.n_tables
+        rows = []
+        parent = self._zero
+        for lv in range(len(ks) - 1, -1, -1):  # coarsest first: a new row copies its parent
+            tab = self.tables[lv * nt + e]
+            row = tab.get(ks[lv])
+            if row is None:
+                row = tab[ks[lv]] = list(parent)
+            rows.append((lv, row))
+            parent = row
+        err0 = 0.0
+        for lv, row in rows:
+            q = row[a]
+            err = target - q
+            step = (self._alpha_const if self._alpha_const is not None
+                    else self._alpha(lv * nt + e, ks[lv], a)) * err
+            if self._bounded:
+                step *= 1.0 - q
+            row[a] = q + step
+            if lv == 0:
+                err0 = err
         self.updates += 1
-        return err
+        return err0
+
+    # --- episodes --------------------------------------------------------------------------------
+    def run_episode(self, step: Callable[[int], tuple], key: Callable[[], State],
+                    fast: bool = True) -> None:
+        """Play and learn one epsilon-greedy episode: ``step(a) -> (reward, terminated,
+        truncated)`` acts on an already reset environment, ``key()`` is its current state. Ends
+        with :meth:`end_episode`. ``fast`` uses the inlined loop when it applies (constant
+        alpha, epsilon decayed per episode, no action sets); it draws the same random numbers and
+        gives the same tables as the generic ``act`` / ``update`` loop."""
+        if fast and self._alpha_const is not None and self.action_count is None \
+                and self.config.epsilon.decay_every == "episode":
+            if self.n_levels == 1:
+                self._fused_one_level(step, key)
+            else:
+                self._fused_levels(step, key)
+        else:
+            s = key()
+            while True:
+                a = self.act(s)
+                r, term, trunc = step(a)
+                s2 = key()
+                self.update(s, a, r, s2, term)
+                if term or trunc:
+                    break
+                s = s2
+        self.end_episode()
+
+    def _fused_one_level(self, step, key) -> None:
+        double = self.n_tables == 2
+        tabs = self.tables
+        rnd = self.rng.random
+        zero = self._zero
+        n = self.n_actions
+        eps = self.epsilon
+        alpha = self._alpha_const
+        gamma = self.config.gamma
+        bounded = self._bounded
+        coin = double and self.config.update_rule == "random"
+        updates = 0
+        s = key()
+        while True:
+            # act: epsilon-greedy on QA + QB (Double-Q) or Q, ties at random
+            if rnd() < eps:
+                a = int(rnd() * n)
+            else:
+                q = list(map(add, tabs[0].get(s, zero), tabs[1].get(s, zero))) if double \
+                    else tabs[0].get(s, zero)
+                m = max(q)
+                if q.count(m) == 1:
+                    a = q.index(m)
+                else:
+                    best = [i for i, v in enumerate(q) if v == m]
+                    a = best[int(rnd() * len(best))]
+            r, term, trunc = step(a)
+            s2 = key()
+            # update
+            if double:
+                if coin:
+                    t = 0 if rnd() < 0.5 else 1
+                else:
+                    t = self._next_table
+                    self._next_table = 1 - t
+                tab = tabs[t]
+                if term:
+                    target = r
+                else:
+                    upd = tab.get(s2, zero)
+                    m = max(upd)
+                    if upd.count(m) == 1:
+                        b = upd.index(m)
+                    else:
+                        best = [i for i, v in enumerate(upd) if v == m]
+                        b = best[int(rnd() * len(best))]
+                    target = r + gamma * tabs[1 - t].get(s2, zero)[b]
+            else:
+                tab = tabs[0]
+                target = r if term else r + gamma * max(tab.get(s2, zero))
+            row = tab.get(s)
+            if row is None:
+                row = tab[s] = list(zero)
+            qsa = row[a]
+            d = alpha * (target - qsa)
+            if bounded:
+                d *= 1.0 - qsa
+            row[a] = qsa + d
+            updates += 1
+            if term or trunc:
+                break
+            s = s2
+        self.updates += updates
+
+    def _fused_levels(self, step, key) -> None:
+        double = self.n_tables == 2
+        est = [self.estimator(e) for e in range(self.n_tables)]
+        rnd = self.rng.random
+        zero = self._zero
+        n = self.n_actions
+        eps = self.epsilon
+        alpha = self._alpha_const
+        gamma = self.config.gamma
+        bounded = self._bounded
+        coin = double and self.config.update_rule == "random"
+        absf = self.abstraction
+        last = self.n_levels - 1
+        updates = 0
+
+        def lookup(tabs, ks):
+            for tab, k in zip(tabs, ks):
+                row = tab.get(k)
+                if row is not None:
+                    return row
+            return zero
+
+        s = key()
+        ks = (s, *absf(s))
+        while True:
+            if rnd() < eps:
+                a = int(rnd() * n)
+            else:
+                q = list(map(add, lookup(est[0], ks), lookup(est[1], ks))) if double \
+                    else lookup(est[0], ks)
+                m = max(q)
+                if q.count(m) == 1:
+                    a = q.index(m)
+                else:
+                    best = [i for i, v in enumerate(q) if v == m]
+                    a = best[int(rnd() * len(best))]
+            r, term, trunc = step(a)
+            s2 = key()
+            ks2 = (s2, *absf(s2))
+            if double:
+                if coin:
+                    t = 0 if rnd() < 0.5 else 1
+                else:
+                    t = self._next_table
+                    self._next_table = 1 - t
+            else:
+                t = 0
+            mine = est[t]
+            if term:
+                target = r
+            elif double:
+                upd = lookup(mine, ks2)
+                m = max(upd)
+                if upd.count(m) == 1:
+                    b = upd.index(m)
+                else:
+                    best = [i for i, v in enumerate(upd) if v == m]
+                    b = best[int(rnd() * len(best))]
+                target = r + gamma * lookup(est[1 - t], ks2)[b]
+            else:
+                target = r + gamma * max(lookup(mine, ks2))
+            parent = zero
+            rows = []
+            for lv in range(last, -1, -1):
+                tab = mine[lv]
+                k = ks[lv]
+                row = tab.get(k)
+                if row is None:
+                    row = tab[k] = list(parent)
+                rows.append(row)
+                parent = row
+            for row in rows:
+                qsa = row[a]
+                d = alpha * (target - qsa)
+                if bounded:
+                    d *= 1.0 - qsa
+                row[a] = qsa + d
+            updates += 1
+            if term or trunc:
+                break
+            ks = ks2
+        self.updates += updates
+
+    # --- saved state -----------------------------------------------------------------------------
+    def get_state(self) -> dict:
+        """Counters, epsilon and the RNG state (JSON-able), so training resumes exactly."""
+        v, internal, gauss = self.rng.getstate()
+        return {"epsilon": self.epsilon, "decays": self.decays, "episodes": self.episodes,
+                "updates": self.updates, "next_table": self._next_table,
+                "rng": [v, list(internal), gauss]}
+
+    def set_state(self, st: dict) -> None:
+        """Restore :meth:`get_state`'s output (``KeyError`` / ``TypeError`` / ``ValueError`` on a
+        malformed one)."""
+        epsilon = float(st["epsilon"])
+        if not (0.0 <= epsilon <= 1.0 and math.isfinite(epsilon)):
+            raise ValueError(f"epsilon {epsilon!r} out of [0, 1]")
+        v, internal, gauss = st["rng"]
+        self.rng.setstate((int(v), tuple(int(x) for x in internal), gauss))
+        self.epsilon = epsilon
+        self.decays = int(st["decays"])
+        self.episodes = int(st["episodes"])
+        self.updates = int(st["updates"])
+        self._next_table = int(st.get("next_table", 0))
 
     # --- introspection -----------------------------------------------------------------------
     @property
     def n_states(self) -> int:
-        """Distinct states in the tables (the union over tables)."""
+        """Distinct exact-key states in the tables (the union over estimators)."""
         if self.n_tables == 1:
             return len(self.tables[0])
         return len(self.tables[0].keys() | self.tables[1].keys())
 
+    def states_per_level(self) -> list[int]:
+        nt = self.n_tables
+        return [len(set().union(*(self.tables[lv * nt + e].keys() for e in range(nt))))
+                for lv in range(self.n_levels)]
+
     def stats(self) -> dict:
         return {"episodes": self.episodes, "updates": self.updates, "decays": self.decays,
-                "epsilon": self.epsilon, "states": self.n_states}
+                "epsilon": self.epsilon, "states": self.n_states,
+                "states_per_level": self.states_per_level()}
 
 
 class QLearner(TabularLearner):
@@ -236,14 +535,21 @@ class QLearner(TabularLearner):
     n_tables = 1
 
     def values(self, state: State):
-        return self.tables[0].get(state, self._zero)
+        if self.abstraction is None:
+            q = self.tables[0].get(state, self._zero)
+        else:
+            q = self._row(0, self.level_keys(state))
+        return q if self.action_count is None else list(q[:self.action_count(state)])
 
     def update(self, s, a, r, s2, terminal):
         if terminal:
             target = r
         else:
-            target = r + self.config.gamma * max(self.tables[0].get(s2, self._zero))
-        return self._apply(0, s, a, target)
+            q2 = self._row(0, self.level_keys(s2))
+            if self.action_count is not None:
+                q2 = q2[:self.action_count(s2)]
+            target = r + self.config.gamma * max(q2)
+        return self._apply(0, self.level_keys(s), a, target)
 
 
 class DoubleQLearner(TabularLearner):
@@ -252,18 +558,13 @@ class DoubleQLearner(TabularLearner):
     kind = "double_q"
     n_tables = 2
 
-    def __init__(self, n_actions: int, config: LearnerConfig | None = None, seed: int | None = 0):
-        super().__init__(n_actions, config, seed)
-        self._next_table = 0
-        self._coin = self.config.update_rule == "random"
-
     def values(self, state: State):
-        qa = self.tables[0].get(state, self._zero)
-        qb = self.tables[1].get(state, self._zero)
-        return list(map(add, qa, qb))
+        ks = self.level_keys(state)
+        q = list(map(add, self._row(0, ks), self._row(1, ks)))
+        return q if self.action_count is None else q[:self.action_count(state)]
 
     def update(self, s, a, r, s2, terminal):
-        if self._coin:
+        if self.config.update_rule == "random":
             t = 0 if self.rng.random() < 0.5 else 1
         else:
             t = self._next_table
@@ -271,17 +572,21 @@ class DoubleQLearner(TabularLearner):
         if terminal:
             target = r
         else:
-            upd = self.tables[t].get(s2, self._zero)
-            other = self.tables[1 - t].get(s2, self._zero)
+            ks2 = self.level_keys(s2)
+            upd = self._row(t, ks2)
+            other = self._row(1 - t, ks2)
+            if self.action_count is not None:
+                upd = upd[:self.action_count(s2)]
             target = r + self.config.gamma * other[self._argmax(upd)]
-        return self._apply(t, s, a, target)
+        return self._apply(t, self.level_keys(s), a, target)
 
 
 LEARNERS = {"double_q": DoubleQLearner, "q": QLearner}
 
 
 def make_learner(kind: str, n_actions: int, config: LearnerConfig | None = None,
-                 seed: int | None = 0) -> TabularLearner:
+                 seed: int | None = 0, abstraction: Callable[[State], tuple] | None = None,
+                 action_count: Callable[[State], int] | None = None) -> TabularLearner:
     if kind not in LEARNERS:
         raise ValueError(f"learner must be one of {sorted(LEARNERS)}, got {kind!r}")
-    return LEARNERS[kind](n_actions, config, seed)
+    return LEARNERS[kind](n_actions, config, seed, abstraction, action_count)

@@ -14,6 +14,8 @@ policies from messages without a ``HazardWorld``.
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from hazard_sim.world import N_ACTIONS, HazardWorld
@@ -47,20 +49,62 @@ class RandomPolicy(Policy):
 
 class LearnedPolicy(Policy):
     """Greedy (or epsilon-greedy with ``explore``) on a tabular learner's values, from the
-    partial observation only."""
+    partial observation only.
+
+    memory: loop breaking, the number of the policy's own recent steps it remembers (0 = off,
+    the plain greedy policy). It remembers the pairs (observation key, action) it took; when it
+    is at a key again it takes the best action (by the learner's values, ties at random) that
+    it has not taken from that key within the memory, and the greedy one if it tried them all.
+    A greedy policy on aliased local keys otherwise repeats a cycle (or a blocked move: the key
+    stays the same) until the water arrives. It uses only the keys and its own actions, nothing
+    a robot with failed sensors lacks.
+    """
 
     observation = "partial"
 
-    def __init__(self, learner: TabularLearner, explore: bool = False) -> None:
+    def __init__(self, learner: TabularLearner, explore: bool = False, memory: int = 0) -> None:
+        if not isinstance(memory, int) or memory < 0:
+            raise ValueError(f"memory must be an int >= 0, got {memory!r}")
         self.learner = learner
         self.explore = explore
-        self.name = {"double_q": "double-q", "q": "q-learning"}.get(learner.kind, learner.kind)
+        self.memory = memory
+        self._recent: deque = deque()
+        self._counts: dict = {}
+        self.repeats_broken = 0
+        base = {"double_q": "double-q", "q": "q-learning"}.get(learner.kind, learner.kind)
+        self.name = base + (f"+memory{memory}" if memory else "")
+
+    def reset(self, world: HazardWorld | None = None) -> None:
+        self._recent.clear()
+        self._counts.clear()
 
     def act(self, world: HazardWorld) -> int:
-        return self.learner.act(world.key(), self.explore)
+        return self.act_key(world.key())
 
     def act_key(self, key: bytes) -> int:
-        return self.learner.act(key, self.explore)
+        if not self.memory:
+            return self.learner.act(key, self.explore)
+        a = self.learner.act(key, self.explore)
+        counts = self._counts
+        if (key, a) in counts:
+            q = self.learner.values(key)
+            fresh = [i for i in range(len(q)) if (key, i) not in counts]
+            if fresh:
+                m = max(q[i] for i in fresh)
+                best = [i for i in fresh if q[i] == m]
+                a = best[int(self.learner.rng.random() * len(best))] if len(best) > 1 else best[0]
+                self.repeats_broken += 1
+        item = (key, a)
+        counts[item] = counts.get(item, 0) + 1
+        self._recent.append(item)
+        if len(self._recent) > self.memory:
+            old = self._recent.popleft()
+            c = counts[old] - 1
+            if c:
+                counts[old] = c
+            else:
+                del counts[old]
+        return a
 
 
 class AStarPolicy(Policy):
@@ -135,14 +179,15 @@ class AStarPolicy(Policy):
 ALIASES = {"astar": "a*", "astar-now": "a*-now"}  # shell-safe spellings
 
 
-def make_policy(name: str, learner: TabularLearner | None = None, seed: int = 0) -> Policy:
-    """``double-q`` / ``q-learning`` (need ``learner``), ``a*`` (or ``astar``), ``a*-now``
-    (``astar-now``), ``random``."""
+def make_policy(name: str, learner: TabularLearner | None = None, seed: int = 0,
+                memory: int = 0) -> Policy:
+    """``double-q`` / ``q-learning`` (need ``learner``; ``memory``: loop breaking, see
+    :class:`LearnedPolicy`), ``a*`` (or ``astar``), ``a*-now`` (``astar-now``), ``random``."""
     name = ALIASES.get(name, name)
     if name in ("double-q", "q-learning"):
         if learner is None:
             raise ValueError(f"policy {name!r} needs a trained learner")
-        return LearnedPolicy(learner)
+        return LearnedPolicy(learner, memory=memory)
     if name == "a*":
         return AStarPolicy(forecast=True, seed=seed)
     if name == "a*-now":

@@ -13,7 +13,9 @@ member              dtype, shape       meaning
 ``int_keys``        int64 (N,)         the N states, when they are ints
 ``q0`` [, ``q1``]   float64 (N, A)     each table's values, rows aligned with the states
 ``in0`` [, ``in1``] bool (N,)          whether the state is in that table (Double-Q's two tables
-                                       need not hold the same states)
+                                       need not hold the same states); with back-off levels
+                                       the tables are numbered level-major (``q2``, ``q3``:
+                                       level 1's QA, QB), and the states are the union over all
 ``visits0`` [...]   int64 (N, A)       per-entry update counts (visit-based learning rate only)
 ==================  =================  ========================================================
 
@@ -28,7 +30,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import os
 import zipfile
 from pathlib import Path
@@ -36,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from hazard_sim.fileio import atomic_write_bytes
-from hazard_sim.sensors import SensorConfig
+from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS
 
 from .learners import LEARNERS, LearnerConfig, TabularLearner
@@ -48,7 +49,8 @@ OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, se
 
 def observation_meta(sensors: SensorConfig) -> dict:
     """What a Q-table's states mean (the file's ``observation``); a table only fits worlds with
-    the same."""
+    the same. Files written before the ``station`` option have no ``station`` field: their keys
+    include the station (:func:`check_observation` reads a missing field as true)."""
     return {"encoding": OBSERVATION_ENCODING, "n_actions": N_ACTIONS, **sensors.to_dict()}
 
 
@@ -59,8 +61,7 @@ class QTableError(ValueError):
 def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: dict | None = None,
                  training: dict | None = None) -> Path:
     """Write ``learner`` to ``path`` atomically (a reader never sees half a file)."""
-    states = list(learner.tables[0].keys() | learner.tables[-1].keys()) if learner.n_tables > 1 \
-        else list(learner.tables[0].keys())
+    states = list(set().union(*(tab.keys() for tab in learner.tables)))
     arrays: dict[str, np.ndarray] = {}
     if all(isinstance(s, (bytes, bytearray)) for s in states):
         key_kind = "bytes"
@@ -78,8 +79,8 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
         arrays["int_keys"] = np.array(states, np.int64)
     else:
         raise QTableError("only bytes or int states can be saved (got other state types)")
-    zero = list(learner._zero)
-    for t in range(learner.n_tables):
+    zero = [learner.config.q_init] * learner.n_actions
+    for t in range(len(learner.tables)):
         tab = learner.tables[t]
         arrays[f"q{t}"] = np.array([tab.get(s, zero) for s in states], np.float64).reshape(
             len(states), learner.n_actions)
@@ -88,15 +89,11 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
             vis = learner.visits[t]
             arrays[f"visits{t}"] = np.array([vis.get(s, [0] * learner.n_actions) for s in states],
                                             np.int64).reshape(len(states), learner.n_actions)
-    rng_state = learner.rng.getstate()
     meta = {
         "format": FORMAT, "version": VERSION, "learner": learner.kind,
         "n_actions": learner.n_actions, "key_kind": key_kind, "n_states": len(states),
         "config": learner.config.to_dict(),
-        "state": {"epsilon": learner.epsilon, "decays": learner.decays,
-                  "episodes": learner.episodes, "updates": learner.updates,
-                  "next_table": getattr(learner, "_next_table", 0),
-                  "rng": [rng_state[0], list(rng_state[1]), rng_state[2]]},
+        "state": learner.get_state(),
         "observation": observation or {},
         "training": training or {},
     }
@@ -148,7 +145,7 @@ def _meta(z, path) -> dict:
 
 def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
     """Raise naming every field where the file's observation configuration differs."""
-    got = meta.get("observation", {})
+    got = {"station": True, **meta.get("observation", {})}  # files before the station option
     diffs = [f"{k}: file has {got.get(k)!r}, expected {v!r}" for k, v in sorted(expected.items())
              if got.get(k) != v]
     if diffs:
@@ -174,7 +171,16 @@ def load_learner(path: str | os.PathLike, expect_observation: dict | None = None
         n_actions = meta["n_actions"]
         if not isinstance(n_actions, int) or n_actions < 1:
             raise QTableError(f"{path}: bad n_actions {n_actions!r}")
-        learner = LEARNERS[meta["learner"]](n_actions, config, seed=0)
+        abstraction = None
+        if config.backoff != "none":  # the back-off levels' keys come from the observation
+            try:
+                obs = meta["observation"]
+                abstraction = key_abstraction(config.backoff, SensorConfig.from_dict(
+                    {k: obs[k] for k in ("window", "sonar_range", "regions", "forecast", "station")
+                     if k in obs}))
+            except (TypeError, ValueError) as exc:
+                raise QTableError(f"{path}: bad observation configuration ({exc})") from None
+        learner = LEARNERS[meta["learner"]](n_actions, config, seed=0, abstraction=abstraction)
         try:
             if meta["key_kind"] == "int":
                 states = [int(v) for v in z["int_keys"]]
@@ -189,7 +195,7 @@ def load_learner(path: str | os.PathLike, expect_observation: dict | None = None
                     raise QTableError(f"{path}: inconsistent key offsets")
                 raw = data.tobytes()
                 states = [raw[off[i]:off[i + 1]] for i in range(len(off) - 1)]
-            for t in range(learner.n_tables):
+            for t in range(len(learner.tables)):
                 q = z[f"q{t}"]
                 if q.shape != (len(states), n_actions):
                     raise QTableError(f"{path}: table q{t} has shape {q.shape}, expected "
@@ -213,16 +219,7 @@ def load_learner(path: str | os.PathLike, expect_observation: dict | None = None
             raise QTableError(f"{path}: corrupt Q-table data ({exc})") from None
     st = meta["state"]
     try:
-        learner.epsilon = float(st["epsilon"])
-        learner.decays = int(st["decays"])
-        learner.episodes = int(st["episodes"])
-        learner.updates = int(st["updates"])
-        if hasattr(learner, "_next_table"):
-            learner._next_table = int(st.get("next_table", 0))
-        v, internal, gauss = st["rng"]
-        learner.rng.setstate((int(v), tuple(int(x) for x in internal), gauss))
+        learner.set_state(st)
     except (KeyError, TypeError, ValueError) as exc:
         raise QTableError(f"{path}: bad learner state in metadata ({exc})") from None
-    if not (0.0 <= learner.epsilon <= 1.0 and math.isfinite(learner.epsilon)):
-        raise QTableError(f"{path}: epsilon {learner.epsilon!r} out of [0, 1]")
     return learner, meta

@@ -19,7 +19,6 @@ import csv
 import io
 import json
 import os
-from operator import add
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -30,11 +29,10 @@ from hazard_sim.floods import FloodConfig
 from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, benchmark_map
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.scenario import Scenario
-from hazard_sim.sensors import SensorConfig
+from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
-from .learners import (LEARNERS, DoubleQLearner, EpsilonSchedule, LearnerConfig, QLearner,
-                       TabularLearner, make_learner)
+from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
 from .qtable import QTableError, load_learner, observation_meta, save_learner
 
 # the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
@@ -53,8 +51,8 @@ def table_scenario(meta: dict) -> Scenario:
         old = cfg.get("rewards", {}) if isinstance(cfg.get("rewards"), dict) else {}
         base = Scenario(**{"reward_" + k: v for k, v in old.items()})
     obs = meta.get("observation", {})
-    return base.with_(**{k: obs[k] for k in ("window", "sonar_range", "regions", "forecast")
-                         if k in obs})
+    return base.with_(**{k: obs[k] for k in ("window", "sonar_range", "regions", "forecast",
+                                             "station") if k in obs})
 
 
 @dataclass(frozen=True)
@@ -90,6 +88,10 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, dict):
                 object.__setattr__(self, name, cls.from_dict(v))
+        sc, lc = self.scenario, self.learner_config
+        if sc.reward_potential and sc.reward_potential_gamma != lc.gamma:
+            raise ValueError(f"reward_potential_gamma ({sc.reward_potential_gamma}) must equal the "
+                             f"learner's gamma ({lc.gamma}) for potential-based shaping")
 
     # shortcuts into the scenario
     @property
@@ -195,95 +197,23 @@ def make_worlds(cfg: TrainConfig) -> list[tuple[object, HazardWorld]]:
     return out
 
 
+def learner_abstraction(config: LearnerConfig, sensors: SensorConfig):
+    """The key abstraction the learner's back-off levels need (``None`` without back-off)."""
+    return None if config.backoff == "none" else key_abstraction(config.backoff, sensors)
+
+
+def new_learner(cfg: "TrainConfig") -> TabularLearner:
+    """A fresh learner for ``cfg`` (its seed, its back-off levels on the scenario's sensors)."""
+    return make_learner(cfg.learner, N_ACTIONS, cfg.learner_config, seed=cfg.seed,
+                        abstraction=learner_abstraction(cfg.learner_config, cfg.sensors))
+
+
 def run_training_episode(world: HazardWorld, learner: TabularLearner, fast: bool = True) -> bool:
     """One epsilon-greedy episode with learning on an already reset world; True on success.
-
-    With ``fast`` (and a constant learning rate, epsilon decayed per episode) it runs
-    :func:`_fused_episode`, the same arithmetic and the same random draws in the same order as
-    ``learner.act`` / ``learner.update`` with the method calls inlined; a test checks that both
-    paths give identical tables."""
-    if fast and learner._alpha_const is not None and learner.config.epsilon.decay_every == "episode" \
-            and isinstance(learner, (DoubleQLearner, QLearner)):
-        _fused_episode(world, learner)
-    else:
-        act, update, step, key = learner.act, learner.update, world.step, world.key
-        s = key()
-        while True:
-            a = act(s)
-            r, term, trunc = step(a)
-            s2 = key()
-            update(s, a, r, s2, term)
-            if term or trunc:
-                break
-            s = s2
-    learner.end_episode()
+    The learner runs the loop (:meth:`TabularLearner.run_episode`; ``fast``: its inlined loop,
+    checked by a test to equal the generic ``act`` / ``update`` path)."""
+    learner.run_episode(world.step, world.key, fast)
     return world.status == Status.SUCCEEDED
-
-
-def _fused_episode(world: HazardWorld, L: TabularLearner) -> None:
-    double = isinstance(L, DoubleQLearner)
-    tabs = L.tables
-    rnd = L.rng.random
-    zero = L._zero
-    n = L.n_actions
-    eps = L.epsilon
-    alpha = L._alpha_const
-    gamma = L.config.gamma
-    bounded = L._bounded
-    coin = double and L._coin
-    step, key = world.step, world.key
-    updates = 0
-    s = key()
-    while True:
-        # act: epsilon-greedy on QA + QB (Double-Q) or Q, ties at random
-        if rnd() < eps:
-            a = int(rnd() * n)
-        else:
-            q = list(map(add, tabs[0].get(s, zero), tabs[1].get(s, zero))) if double \
-                else tabs[0].get(s, zero)
-            m = max(q)
-            if q.count(m) == 1:
-                a = q.index(m)
-            else:
-                best = [i for i, v in enumerate(q) if v == m]
-                a = best[int(rnd() * len(best))]
-        r, term, trunc = step(a)
-        s2 = key()
-        # update
-        if double:
-            if coin:
-                t = 0 if rnd() < 0.5 else 1
-            else:
-                t = L._next_table
-                L._next_table = 1 - t
-            tab = tabs[t]
-            if term:
-                target = r
-            else:
-                upd = tab.get(s2, zero)
-                m = max(upd)
-                if upd.count(m) == 1:
-                    b = upd.index(m)
-                else:
-                    best = [i for i, v in enumerate(upd) if v == m]
-                    b = best[int(rnd() * len(best))]
-                target = r + gamma * tabs[1 - t].get(s2, zero)[b]
-        else:
-            tab = tabs[0]
-            target = r if term else r + gamma * max(tab.get(s2, zero))
-        row = tab.get(s)
-        if row is None:
-            row = tab[s] = list(zero)
-        qsa = row[a]
-        d = alpha * (target - qsa)
-        if bounded:
-            d *= 1.0 - qsa
-        row[a] = qsa + d
-        updates += 1
-        if term or trunc:
-            break
-        s = s2
-    L.updates += updates
 
 
 def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint_every: int = 50,
@@ -293,7 +223,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
     out = Path(out_dir) if out_dir is not None else None
     cfg_dict = cfg.to_dict()
     obs_meta = observation_meta(cfg.sensors)
-    learner = make_learner(cfg.learner, N_ACTIONS, cfg.learner_config, seed=cfg.seed)
+    learner = new_learner(cfg)
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x7EA1]))
     successes: list[bool] = []
     eps_by_epoch: list[float] = []
