@@ -101,7 +101,34 @@ def test_benchmark_resumes_only_matching_tasks(tmp_path, capsys):
     assert "2 tasks (1 already done)" in out
     rows = (tmp_path / "results.csv").read_text().splitlines()
     assert rows[0].startswith("size,density,flood,method,success_rate") and len(rows) == 3
-    assert (tmp_path / "results.md").read_text().count("| 16 | sparse | B |") == 1
+    main_table = (tmp_path / "results.md").read_text().split("Training-time")[0]
+    assert main_table.count("| 16 | sparse | B |") == 1
+
+
+def test_benchmark_seeds_split_and_memory(tmp_path, capsys):
+    """Several training seeds give one row per seed in results_by_seed.csv and the mean with a
+    95 % interval across seeds in results.csv; baselines run once per cell."""
+    import csv
+
+    from segway_agent.cli.benchmark import main as bench
+    argv = ["--sizes", "16", "--densities", "sparse", "--floods", "B", "--methods", "double-q",
+            "random", "--iterations", "60", "--pairs", "5", "--workers", "1", "--seeds", "0", "1",
+            "2", "--split", "validation", "--memory", "8", "--out", str(tmp_path), "--quiet"]
+    assert bench(argv) == 0
+    assert "4 tasks (0 already done)" in capsys.readouterr().out
+    rows = {r["method"]: r for r in csv.DictReader(open(tmp_path / "results.csv"))}
+    assert set(rows) == {"double-q", "double-q+mem", "random"}
+    dq = rows["double-q"]
+    assert dq["seeds"] == "3" and dq["split"] == "validation"
+    rates = [float(v) for v in dq["per_seed"].split()]
+    assert float(dq["success_rate"]) == pytest.approx(sum(rates) / 3, abs=1e-3)
+    assert float(dq["ci95_low"]) <= float(dq["success_rate"]) <= float(dq["ci95_high"])
+    by_seed = list(csv.DictReader(open(tmp_path / "results_by_seed.csv")))
+    assert sorted((r["method"], r["seed"]) for r in by_seed if r["method"] == "double-q") == [
+        ("double-q", "0"), ("double-q", "1"), ("double-q", "2")]
+    assert (tmp_path / "convergence_16.png").exists()
+    md = (tmp_path / "results.md").read_text()
+    assert "validation pairs" in md and "3 training seed(s) 0, 1, 2" in md
 
 
 def test_evaluate_cli(tmp_path, capsys):

@@ -52,63 +52,141 @@ PROFILES = {"quick": {"iterations": 200, "pairs": 20}, "full": {"iterations": 10
 LEARNED = {"double-q": "double_q", "q-learning": "q"}
 BASELINES = ("a*", "a*-now", "random")
 METHODS = tuple(LEARNED) + BASELINES
+LEARNED_TITLE = {"double-q": "Double Q-learning", "q-learning": "Q-learning"}
 DENSITY_ORDER = ("sparse", "dense")
 
 
-def task_id(size: int, density: str, flood: str, method: str) -> str:
-    return f"{size}-{density}-{flood}-{method.replace('*', 'star')}"
+def task_id(size: int, density: str, flood: str, method: str, seed: int | None = None) -> str:
+    """A task's file name: the cell, the method and (learned methods) the training seed."""
+    return f"{size}-{density}-{flood}-{method.replace('*', 'star')}" + (
+        "" if seed is None else f"-s{seed}")
+
+
+def task_name(task: dict) -> str:
+    return task_id(task["size"], task["density"], task["flood"], task["method"], task.get("seed"))
 
 
 def task_signature(task: dict) -> str:
     """What determines a task's result; a finished task is reused only if it matches."""
-    keep = {k: task[k] for k in ("size", "density", "flood", "method", "pairs", "train")}
+    keep = {k: task.get(k) for k in ("size", "density", "flood", "method", "pairs", "train",
+                                     "split", "eval_seed", "memory")}
     if task["method"] not in LEARNED:  # baselines do not depend on how learners train
         keep["train"] = {k: v for k, v in task["train"].items()
-                         if k not in ("iterations", "epoch", "learner", "learner_config")}
+                         if k not in ("iterations", "epoch", "learner", "learner_config", "seed")}
+        keep.pop("memory")
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def run_task(task: dict) -> dict:
-    """One method on one cell (runs in a worker process)."""
+    """One method on one cell (a learned method: one training seed) in a worker process.
+    Learned methods give two rows when ``memory`` > 0: the greedy policy (``double-q``) and the
+    same tables with loop-breaking memory (``double-q+mem``)."""
     t0 = time.perf_counter()
     size, density, flood, method = task["size"], task["density"], task["flood"], task["method"]
     base: TrainConfig = TrainConfig.from_dict(task["train"])
     cfg = replace(base, scenario=base.scenario.with_(size=size, density=density, flood_type=flood))
-    row = {"size": size, "density": density, "flood": flood, "method": method}
-    curve = []
+    split, eval_seed = task.get("split", "standard"), task.get("eval_seed", cfg.seed)
+    row = {"size": size, "density": density, "flood": flood, "method": method, "split": split}
+    curve, rows = [], []
     if method in LEARNED:
-        cfg = replace(cfg, learner=LEARNED[method])
-        run_dir = Path(task["runs"]) / f"{task_id(size, density, flood, method)}-{task_signature(task)[:8]}"
+        cfg = replace(cfg, learner=LEARNED[method], seed=task.get("seed", cfg.seed))
+        row["seed"] = cfg.seed
+        run_dir = Path(task["runs"]) / f"{task_name(task)}-{task_signature(task)[:8]}"
         res = train(cfg, run_dir,
                     checkpoint_every=max(1, cfg.iterations // 10), progress=False)
+        t_train = time.perf_counter() - t0
         curve = res.curve
-        ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, maps=cfg.maps,
-                      pairs=task["pairs"], seed=cfg.seed)
         row["states"] = res.learner.n_states
         row["final_epoch_success"] = res.final_epoch_success
+        memories = [0] + ([task["memory"]] if task.get("memory") else [])
+        for mem in memories:
+            t1 = time.perf_counter()
+            ev = evaluate(lambda: LearnedPolicy(res.learner, memory=mem), cfg.scenario,
+                          maps=cfg.maps, pairs=task["pairs"], seed=eval_seed, split=split)
+            r = dict(row, **ev.to_dict(), method=method + ("+mem" if mem else ""), memory=mem)
+            r["seconds"] = t_train + time.perf_counter() - t1
+            rows.append(r)
     else:
-        ev = evaluate(lambda: make_policy(method, seed=cfg.seed), cfg.scenario, maps=cfg.maps,
-                      pairs=task["pairs"], seed=cfg.seed)
-    row.update(ev.to_dict())
-    row["seconds"] = time.perf_counter() - t0
-    out = {"row": row, "curve": curve, "signature": task_signature(task)}
-    atomic_write_text(Path(task["cells"]) / f"{task_id(size, density, flood, method)}.json",
+        ev = evaluate(lambda: make_policy(method, seed=eval_seed), cfg.scenario, maps=cfg.maps,
+                      pairs=task["pairs"], seed=eval_seed, split=split)
+        rows.append(dict(row, **ev.to_dict(), seconds=time.perf_counter() - t0))
+    out = {"row": rows[0], "rows": rows, "curve": curve, "signature": task_signature(task)}
+    atomic_write_text(Path(task["cells"]) / f"{task_name(task)}.json",
                       json.dumps(out, indent=1) + "\n")
     return out
 
 
 def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
+    """One task per cell and baseline, one per cell, learned method and training seed
+    (``args.seeds``, default ``[args.seed]``). Episodes are always drawn with ``args.seed``, so
+    every seed and method faces the same ones."""
+    seeds = list(dict.fromkeys(getattr(args, "seeds", None) or [train_cfg.seed]))
     tasks = []
     # biggest first, so the pool's last tasks are short ones
     for size in sorted(args.sizes, reverse=True):
         for density in args.densities:
             for flood in args.floods:
                 for method in args.methods:
-                    tasks.append({"size": size, "density": density, "flood": flood,
-                                  "method": method, "pairs": args.pairs,
-                                  "train": train_cfg.to_dict(), "runs": str(out / "runs"),
-                                  "cells": str(out / "cells")})
+                    common = {"size": size, "density": density, "flood": flood, "method": method,
+                              "pairs": args.pairs, "train": train_cfg.to_dict(),
+                              "split": getattr(args, "split", "standard"),
+                              "eval_seed": train_cfg.seed,
+                              "runs": str(out / "runs"), "cells": str(out / "cells")}
+                    if method in LEARNED:
+                        for seed in seeds:
+                            tasks.append(dict(common, seed=seed,
+                                              memory=getattr(args, "memory", 0)))
+                    else:
+                        tasks.append(common)
     return tasks
+
+
+def _t975(df: int) -> float:
+    """Student's t 97.5 % quantile (df >= 1), for a 95 % interval of a mean over seeds."""
+    table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
+             9: 2.262, 10: 2.228, 15: 2.131, 20: 2.086, 30: 2.042}
+    if df in table:
+        return table[df]
+    return next((table[k] for k in sorted(table) if k >= df), 1.96)
+
+
+def aggregate(rows: list[dict]) -> list[dict]:
+    """One row per cell and method: the mean success rate over training seeds and its 95 %
+    interval across seeds (Student's t; with one seed, the Wilson interval of its episodes),
+    the mean training-time (historic, final epoch) success, and the seeds."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((r["size"], r["density"], r["flood"], r["method"]), []).append(r)
+    out = []
+    for key, rs in groups.items():
+        rs = sorted(rs, key=lambda r: r.get("seed", -1))
+        rates = [r["success_rate"] for r in rs]
+        n = len(rates)
+        mean = sum(rates) / n
+        if n > 1:
+            sd = math.sqrt(sum((v - mean) ** 2 for v in rates) / (n - 1))
+            h = _t975(n - 1) * sd / math.sqrt(n)
+            lo, hi = max(0.0, mean - h), min(1.0, mean + h)
+        else:
+            sd, lo, hi = 0.0, rs[0]["ci95_low"], rs[0]["ci95_high"]
+        hist = [r["final_epoch_success"] for r in rs if r.get("final_epoch_success") is not None]
+        out.append({"size": key[0], "density": key[1], "flood": key[2], "method": key[3],
+                    "split": rs[0].get("split", "standard"), "seeds": n,
+                    "success_rate": mean, "ci95_low": lo, "ci95_high": hi, "seed_sd": sd,
+                    "successes": sum(r["successes"] for r in rs),
+                    "episodes": sum(r["episodes"] for r in rs),
+                    "mean_ticks": _nanmean([r["mean_ticks"] for r in rs]),
+                    "final_epoch_success": (sum(hist) / len(hist)) if hist else None,
+                    "states": (sum(r["states"] for r in rs if "states" in r) / n)
+                    if "states" in rs[0] else None,
+                    "seconds": sum(r["seconds"] for r in rs),
+                    "per_seed": " ".join(f"{v:.3f}" for v in rates)})
+    return out
+
+
+def _nanmean(vals) -> float:
+    good = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    return sum(good) / len(good) if good else float("nan")
 
 
 def load_reported(path: Path | None) -> dict:
@@ -132,32 +210,55 @@ def default_reported() -> Path | None:
     return None
 
 
+def _method_order(m: str) -> tuple:
+    base = m.split("+")[0]
+    return (METHODS.index(base) if base in METHODS else len(METHODS), m)
+
+
+def _rows_of(results: list[dict]) -> list[dict]:
+    return [r for res in results for r in res.get("rows", [res["row"]])]
+
+
 def write_outputs(out: Path, results: list[dict], meta: dict, reported: dict) -> list[Path]:
-    rows = sorted((r["row"] for r in results),
-                  key=lambda r: (r["size"], DENSITY_ORDER.index(r["density"]), r["flood"],
-                                 METHODS.index(r["method"])))
-    cols = ["size", "density", "flood", "method", "success_rate", "ci95_low", "ci95_high",
-            "successes", "episodes", "mean_ticks", "final_epoch_success", "states", "seconds"]
+    def order(r):
+        return (r["size"], DENSITY_ORDER.index(r["density"]), r["flood"], _method_order(r["method"]),
+                r.get("seed", -1))
+    per_seed = sorted(_rows_of(results), key=order)
+    rows = sorted(aggregate(per_seed), key=order)
+    cols = ["size", "density", "flood", "method", "success_rate", "ci95_low", "ci95_high", "seeds",
+            "seed_sd", "split", "successes", "episodes", "mean_ticks", "final_epoch_success",
+            "states", "seconds", "per_seed"]
+    written = [_write_csv(out / "results.csv", rows, cols)]
+    seed_cols = ["size", "density", "flood", "method", "split", "seed", "memory", "success_rate",
+                 "ci95_low", "ci95_high", "successes", "episodes", "mean_ticks",
+                 "final_epoch_success", "states", "seconds"]
+    written.append(_write_csv(out / "results_by_seed.csv", per_seed, seed_cols))
+    buf = io.StringIO()
+    cw = csv.writer(buf)
+    cw.writerow(["size", "density", "flood", "method", "seed", "epoch", "iterations",
+                 "success_rate"])
+    for res in results:
+        r = res["row"]
+        for c in res["curve"]:
+            cw.writerow([r["size"], r["density"], r["flood"], r["method"], r.get("seed", ""),
+                         c["epoch"], c["iterations"], f"{c['success_rate']:.4f}"])
+    written.append(atomic_write_text(out / "curves.csv", buf.getvalue()))
+    written.append(atomic_write_text(out / "results.json",
+                                     json.dumps({"meta": meta, "rows": rows, "per_seed": per_seed},
+                                                indent=1) + "\n"))
+    written.append(atomic_write_text(out / "results.md", markdown_table(rows, reported, meta)))
+    written += plot_convergence(out, results)
+    return written
+
+
+def _write_csv(path: Path, rows: list[dict], cols: list[str]) -> Path:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
     w.writeheader()
     for r in rows:
-        w.writerow({k: (f"{r[k]:.4g}" if isinstance(r.get(k), float) else r.get(k, "")) for k in cols})
-    written = [atomic_write_text(out / "results.csv", buf.getvalue())]
-    buf = io.StringIO()
-    cw = csv.writer(buf)
-    cw.writerow(["size", "density", "flood", "method", "epoch", "iterations", "success_rate"])
-    for res in results:
-        r = res["row"]
-        for c in res["curve"]:
-            cw.writerow([r["size"], r["density"], r["flood"], r["method"], c["epoch"],
-                         c["iterations"], f"{c['success_rate']:.4f}"])
-    written.append(atomic_write_text(out / "curves.csv", buf.getvalue()))
-    written.append(atomic_write_text(out / "results.json",
-                                     json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n"))
-    written.append(atomic_write_text(out / "results.md", markdown_table(rows, reported, meta)))
-    written += plot_convergence(out, results)
-    return written
+        w.writerow({k: (f"{r[k]:.4g}" if isinstance(r.get(k), float) else
+                        ("" if r.get(k) is None else r.get(k, ""))) for k in cols})
+    return atomic_write_text(path, buf.getvalue())
 
 
 def _pct(v) -> str:
@@ -165,13 +266,20 @@ def _pct(v) -> str:
 
 
 def markdown_table(rows: list[dict], reported: dict, meta: dict) -> str:
+    """Success rates [%]: mean over training seeds, with the 95 % interval across seeds in
+    brackets when there are several."""
     by = {(r["size"], r["density"], r["flood"], r["method"]): r for r in rows}
     cells = sorted({(r["size"], r["density"], r["flood"]) for r in rows},
                    key=lambda c: (c[0], DENSITY_ORDER.index(c[1]), c[2]))
-    methods = [m for m in METHODS if any(k[3] == m for k in by)]
-    lines = [f"Success rate [%] on the standard pairs ({meta['pairs']} per map, 10 maps per cell; "
-             f"learners trained {meta['iterations']} iterations). Report: the Double-Q number the "
-             "report states, or its relative remark.", "",
+    methods = sorted({k[3] for k in by}, key=_method_order)
+    seeds = meta.get("seeds") or [meta.get("seed", 0)]
+    split = meta.get("split", "standard")
+    lines = [f"Success rate [%] on the {split} pairs ({meta['pairs']} per map, 10 maps per cell; "
+             f"learners trained {meta['iterations']} iterations, greedy, no learning; mean over "
+             f"{len(seeds)} training seed(s) {', '.join(map(str, seeds))}"
+             + (", 95 % interval across seeds in brackets" if len(seeds) > 1 else "")
+             + "). `+mem`: the same tables with loop-breaking memory. Report: the Double-Q number "
+             "the report states, or its relative remark.", "",
              "| size | density | flood | report | " + " | ".join(methods) + " |",
              "| --- | --- | --- | --- | " + " | ".join("---" for _ in methods) + " |"]
     for c in cells:
@@ -182,32 +290,66 @@ def markdown_table(rows: list[dict], reported: dict, meta: dict) -> str:
             rtxt = _pct(rep[0])
         else:
             rtxt = "(" + rep[2].replace("|", "/")[:60] + ")"
-        vals = [_pct(by[(*c, m)]["success_rate"]) if (*c, m) in by else "" for m in methods]
+        vals = []
+        for m in methods:
+            r = by.get((*c, m))
+            if r is None:
+                vals.append("")
+            elif r.get("seeds", 1) > 1:
+                vals.append(f"{_pct(r['success_rate'])} ({_pct(r['ci95_low'])}-{_pct(r['ci95_high'])})")
+            else:
+                vals.append(_pct(r["success_rate"]))
         lines.append(f"| {c[0]} | {c[1]} | {c[2]} | {rtxt} | " + " | ".join(vals) + " |")
+    hist = [r for r in rows if r.get("final_epoch_success") is not None and "+" not in r["method"]]
+    if hist:
+        lines += ["", "Training-time (historic) success [%] of the last epoch, exploring and still "
+                  "learning on a reward that uses the distance the robot does not observe: not "
+                  "the Insurance phase's rate.", "",
+                  "| size | density | flood | " + " | ".join(sorted({r["method"] for r in hist},
+                                                                   key=_method_order)) + " |"]
+        hm = sorted({r["method"] for r in hist}, key=_method_order)
+        lines.append("| --- | --- | --- | " + " | ".join("---" for _ in hm) + " |")
+        for c in cells:
+            vals = [_pct(by[(*c, m)]["final_epoch_success"]) if (*c, m) in by else "" for m in hm]
+            lines.append(f"| {c[0]} | {c[1]} | {c[2]} | " + " | ".join(vals) + " |")
     return "\n".join(lines) + "\n"
 
 
 def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -> list[Path]:
+    """``convergence_<size>.png``: the historic success per epoch, mean over training seeds with
+    a band from the lowest to the highest seed, one curve per flood type."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    curves: dict = {}
+    for res in results:
+        r = res["row"]
+        if r["method"] == method and res["curve"]:
+            curves.setdefault((r["size"], r["density"], r["flood"]), []).append(res["curve"])
     written = []
-    sizes = sorted({r["row"]["size"] for r in results if r["row"]["method"] == method})
-    for size in sizes:
+    for size in sorted({k[0] for k in curves}):
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=100, sharey=True)
+        n_seeds = 1
         for ax, density in zip(axes, DENSITY_ORDER):
-            for res in results:
-                r = res["row"]
-                if (r["size"], r["density"], r["method"]) != (size, density, method) or not res["curve"]:
+            for flood in FLOOD_TYPES:
+                cs = curves.get((size, density, flood))
+                if not cs:
                     continue
-                ax.plot([c["epoch"] for c in res["curve"]], [c["success_rate"] for c in res["curve"]],
-                        marker="o", ms=3, label=f"{r['flood']}: {FLOOD_TYPES[r['flood']]}")
+                n_seeds = max(n_seeds, len(cs))
+                n_ep = min(len(c) for c in cs)
+                ep = [cs[0][i]["epoch"] for i in range(n_ep)]
+                vals = [[c[i]["success_rate"] for c in cs] for i in range(n_ep)]
+                mean = [sum(v) / len(v) for v in vals]
+                line, = ax.plot(ep, mean, marker="o", ms=3, label=f"{flood}: {FLOOD_TYPES[flood]}")
+                if len(cs) > 1:
+                    ax.fill_between(ep, [min(v) for v in vals], [max(v) for v in vals],
+                                    color=line.get_color(), alpha=0.2, lw=0)
             ax.set_title(f"{size}x{size}, {'fewer' if density == 'sparse' else 'more'} obstacles ({density})")
             ax.set_xlabel("epoch (50 iterations over all maps)")
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
-        axes[0].set_ylabel("historic success rate")
+        axes[0].set_ylabel("historic (training-time) success rate")
         from matplotlib.ticker import MaxNLocator
         for ax in axes:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -215,7 +357,8 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
             if ax.get_lines():
                 ax.legend(loc="lower right", fontsize=8)
                 break
-        fig.suptitle(f"Double Q-learning convergence, {size}x{size} maps")
+        band = f"; mean of {n_seeds} seeds, band: lowest to highest" if n_seeds > 1 else ""
+        fig.suptitle(f"{LEARNED_TITLE.get(method, method)} convergence, {size}x{size} maps{band}")
         fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png")
@@ -235,7 +378,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="methods to run (astar / astar-now are shell-safe names for a* / a*-now)")
     ap.add_argument("--iterations", type=int, help="training iterations (default: the profile's)")
     ap.add_argument("--pairs", type=int, help="standard pairs per map to evaluate (default: the profile's)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the evaluation episodes (and the training seed without --seeds)")
+    ap.add_argument("--seeds", type=int, nargs="+",
+                    help="training seeds: every learned method trains once per seed; results give "
+                         "the mean and a 95 %% interval across seeds (default: --seed)")
+    ap.add_argument("--split", choices=("standard", "validation"), default="standard",
+                    help="evaluate on the standard pairs (final numbers) or on the validation "
+                         "pairs (for every design and tuning decision)")
+    ap.add_argument("--memory", type=int, default=0,
+                    help="also evaluate the learned tables with loop-breaking memory of this many "
+                         "steps (rows double-q+mem, q-learning+mem; 0 = greedy only)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="worker processes (default: all cores)")
     ap.add_argument("--out", type=Path, default=Path("results"))
@@ -267,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks = build_tasks(args, base, out)
     done, todo = [], []
     for t in tasks:
-        f = out / "cells" / f"{task_id(t['size'], t['density'], t['flood'], t['method'])}.json"
+        f = out / "cells" / f"{task_name(t)}.json"
         if f.exists():
             try:
                 prev = json.loads(f.read_text())
@@ -289,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
         results.append(res)
         if bar is not None:
             r = res["row"]
-            bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'])} "
+            bar.set_postfix_str(f"{task_id(r['size'], r['density'], r['flood'], r['method'], r.get('seed'))} "
                                 f"{r['success_rate']:.0%}")
             bar.update(1)
 
@@ -311,6 +464,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     meta = {"profile": args.profile, "iterations": args.iterations, "pairs": args.pairs,
             "workers": args.workers, "seed": args.seed, "wall_seconds": wall,
+            "seeds": args.seeds or [args.seed], "split": args.split, "memory": args.memory,
             "task_seconds": sum(r["row"]["seconds"] for r in results),
             "train": base.to_dict()}
     atomic_write_text(out / "benchmark.json", json.dumps(meta, indent=1) + "\n")
