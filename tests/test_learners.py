@@ -39,19 +39,22 @@ def test_chain_converges_to_optimal_policy_and_values(cls, rule):
 
 
 def maximization_bias(cls, runs=200, episodes=300, n_b=10, seed=0, epsilon=0.1):
-    """Sutton & Barto, Example 6.7: from A, LEFT (action 0) goes to B, whose n_b actions all end
-    with reward ~ N(-0.1, 1); every other action of A ends at once with 0. The true value of
-    LEFT is -0.1; optimal: never LEFT. Returns the share of LEFT from A per episode, averaged
-    over runs, and the mean final estimate of Q(A, LEFT)."""
+    """Sutton & Barto, Example 6.7 (Figure 6.5: alpha 0.1, epsilon 0.1, gamma 1): state A has
+    TWO actions, LEFT (0) to B with reward 0 and RIGHT (1) to the end with 0; B has ``n_b``
+    actions, all ending with reward ~ N(-0.1, 1). The learner sees per-state action sets
+    (``action_count``), so exploration in A picks LEFT half the time, as in the book. The true
+    value of LEFT is -0.1; optimal: never LEFT, i.e. 5 % LEFT under epsilon-greedy. Returns the
+    share of LEFT from A per episode, averaged over runs, and the mean final Q(A, LEFT)."""
     rng = np.random.default_rng(seed)
     left = np.zeros(episodes)
     q_left = []
+    count = (lambda s: 2 if s == "A" else n_b)
     for run in range(runs):
         cfg = LearnerConfig(alpha=0.1, gamma=1.0, epsilon=EpsilonSchedule(epsilon, 1.0, epsilon))
-        learner = cls(max(2, n_b), cfg, seed=run)
+        learner = cls(n_b, cfg, seed=run, action_count=count)
         for ep in range(episodes):
             a = learner.act("A")
-            a = LEFT if a == LEFT else RIGHT  # A has two actions; map the rest onto RIGHT
+            assert a in (LEFT, RIGHT)
             left[ep] += a == LEFT
             if a == RIGHT:
                 learner.update("A", RIGHT, 0.0, "end", True)
@@ -65,19 +68,37 @@ def maximization_bias(cls, runs=200, episodes=300, n_b=10, seed=0, epsilon=0.1):
 
 
 def test_double_q_removes_maximization_bias():
-    q_left, q_est = maximization_bias(QLearner)
-    dq_left, dq_est = maximization_bias(DoubleQLearner)
-    # Q-learning is lured left early on (the max over noisy B-values is positive)
-    assert q_left[:50].mean() > 0.25
-    assert dq_left[:50].mean() < q_left[:50].mean() - 0.1
-    # Double-Q settles near the epsilon-greedy optimum (5 % LEFT) much sooner
-    assert dq_left[200:].mean() < 0.1
-    assert dq_left.mean() < q_left.mean()
+    """Figure 6.5's finding: Q-learning takes LEFT much more often than RIGHT at first and
+    always well above the 5 % epsilon-greedy minimum; Double-Q is nearly unaffected. Measured
+    here (1000 runs, see the README): Q-learning 86 % LEFT in episodes 1-50, 13 % in 201-300;
+    Double-Q 29 % and 7 %."""
+    q_left, _ = maximization_bias(QLearner, runs=300)
+    dq_left, _ = maximization_bias(DoubleQLearner, runs=300)
+    assert q_left[:50].mean() > 0.6                # lured left: far above the 50 % of a coin
+    assert dq_left[:50].mean() < q_left[:50].mean() - 0.3
+    assert q_left[200:].mean() > 0.09              # still well above 5 % after 200 episodes
+    assert 0.04 < dq_left[200:].mean() < 0.1       # Double-Q near the 5 % optimum
+    assert q_left[200:].mean() > dq_left[200:].mean() + 0.03
+
+
+def test_action_sets_restrict_exploration_greedy_and_bootstrap():
+    count = (lambda s: 2 if s == "A" else 5)
+    for cls in (QLearner, DoubleQLearner):
+        lr = cls(5, LearnerConfig(epsilon=EpsilonSchedule(1.0, 1.0, 1.0)), seed=0,
+                 action_count=count)
+        assert {lr.act("A") for _ in range(200)} == {0, 1}
+        assert {lr.act("B") for _ in range(200)} == {0, 1, 2, 3, 4}
+        for t in range(lr.n_tables):
+            lr.tables[t]["A"] = [0.0, 0.0, 9.0, 9.0, 9.0]  # values of actions A does not have
+        assert len(lr.values("A")) == 2 and lr.greedy("A") in (0, 1)
+        lr.update("s", 0, 0.0, "A", False)  # the bootstrap reads only A's two actions
+        assert lr.tables[0].get("s", [0.0])[0] == 0.0 and lr.tables[-1].get("s", [0.0])[0] == 0.0
 
 
 def test_double_q_overestimates_less_on_noisy_rewards():
-    """Behaving at random, both update Q(A, LEFT) often. Q-learning's target max_b Q(B, b) is
-    biased upwards by the reward noise; Double-Q's is not. True value: -0.1."""
+    """Behaving at random (epsilon 1: LEFT half the time in A), both update Q(A, LEFT) often.
+    Q-learning's target max_b Q(B, b) is biased upwards by the reward noise; Double-Q's is not.
+    True value: -0.1."""
     _, q_est = maximization_bias(QLearner, runs=40, episodes=4000, epsilon=1.0)
     _, dq_est = maximization_bias(DoubleQLearner, runs=40, episodes=4000, epsilon=1.0)
     assert q_est > 0.1               # overestimated: well above zero, though the truth is -0.1
