@@ -21,13 +21,17 @@ import time
 import numpy as np
 
 from hazard_sim import FloodConfig, HazardWorld, benchmark_map
-from segway_agent.learners import make_learner
-from segway_agent.training import DEFAULT_LEARNER, TrainConfig, run_training_episode
+from dataclasses import replace
+
+from hazard_sim.scenario import Scenario
+from segway_agent.training import DEFAULT_LEARNER, TrainConfig, new_learner, run_training_episode
 
 
-def training_rate(size: int, kind: str, flood: str, episodes: int) -> tuple[float, int]:
-    cfg = TrainConfig(size=size)
-    learner = make_learner(kind, 8, DEFAULT_LEARNER, seed=0)
+def training_rate(size: int, kind: str, flood: str, episodes: int, backoff: str = "none",
+                  station: bool = True) -> tuple[float, int]:
+    cfg = TrainConfig(scenario=Scenario(size=size, station=station), learner=kind,
+                      learner_config=replace(DEFAULT_LEARNER, backoff=backoff))
+    learner = new_learner(cfg)
     maps = [benchmark_map(size, "sparse", i) for i in range(10)]
     worlds = [HazardWorld(b.map, FloodConfig(flood), cfg.sensors, cfg.rewards) for b in maps]
     rng = np.random.default_rng(0)
@@ -59,17 +63,21 @@ def main() -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--skip-speedup", action="store_true")
+    ap.add_argument("--backoff", default="none", help="the learners' back-off levels")
+    ap.add_argument("--station", type=int, default=1, help="1: key with the station, 0: without")
     args = ap.parse_args()
     print(f"# training_speed: python {platform.python_version()}, numpy {np.__version__}, "
           f"{platform.machine()}, {os.cpu_count()} cores")
     if hasattr(os, "sched_setaffinity"):
         cores = os.sched_getaffinity(0)
         os.sched_setaffinity(0, {min(cores)})
+    print(f"# backoff {args.backoff}, station {bool(args.station)}")
     print(f"{'size':>5} {'learner':>9} {'flood':>5} {'train steps/s':>14} {'states':>8}")
     for size in args.sizes:
         for kind in ("double_q", "q"):
             for flood in ("A", "E"):
-                rate, states = training_rate(size, kind, flood, args.episodes)
+                rate, states = training_rate(size, kind, flood, args.episodes, args.backoff,
+                                             bool(args.station))
                 print(f"{size:>5} {kind:>9} {flood:>5} {rate:>14,.0f} {states:>8,}", flush=True)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, cores)

@@ -177,3 +177,30 @@ def test_learner_abstraction_helper():
     assert learner_abstraction(LearnerConfig(), SensorConfig()) is None
     f = learner_abstraction(LearnerConfig(backoff="layout+near"), SensorConfig(window=5))
     assert [len(k) for k in f(bytes(25 + 4 + 4))] == [25 + 10, 10]
+
+
+def test_no_module_outside_learners_reads_learner_internals():
+    """The learners own their fast loop: nothing else touches their private fields."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "ros2_ws" / "src"
+    private = re.compile(r"\._(zero|alpha_const|bounded|coin|next_table)\b")
+    offenders = [str(p) for p in root.rglob("*.py")
+                 if p.name != "learners.py" and private.search(p.read_text())]
+    assert offenders == []
+
+
+def test_flood_speed_tool(tmp_path, capsys):
+    import csv
+
+    from segway_agent.cli.flood_speed import main
+    argv = ["--size", "16", "--floods", "D", "--speeds", "0.5", "1.5", "--iterations", "10",
+            "--pairs", "2", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    rows = list(csv.DictReader(open(tmp_path / "flood_speed.csv")))
+    assert {(r["speed"], r["method"]) for r in rows} == {
+        (s, m) for s in ("0.5", "1.5") for m in ("a*", "a*-now", "double-q", "q-learning")}
+    assert (tmp_path / "flood_speed.png").stat().st_size > 1000
+    assert main(argv[:5] + ["0"] + argv[7:]) == 2
+    assert "--speeds must be > 0" in capsys.readouterr().err
