@@ -121,24 +121,54 @@ def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
     (``args.seeds``, default ``[args.seed]``). Episodes are always drawn with ``args.seed``, so
     every seed and method faces the same ones."""
     seeds = list(dict.fromkeys(getattr(args, "seeds", None) or [train_cfg.seed]))
+    cells = parse_cells(getattr(args, "cells", None)) or [
+        (size, density, flood) for size in args.sizes for density in args.densities
+        for flood in args.floods]
     tasks = []
     # biggest first, so the pool's last tasks are short ones
-    for size in sorted(args.sizes, reverse=True):
-        for density in args.densities:
-            for flood in args.floods:
-                for method in args.methods:
-                    common = {"size": size, "density": density, "flood": flood, "method": method,
-                              "pairs": args.pairs, "train": train_cfg.to_dict(),
-                              "split": getattr(args, "split", "standard"),
-                              "eval_seed": train_cfg.seed,
-                              "runs": str(out / "runs"), "cells": str(out / "cells")}
-                    if method in LEARNED:
-                        for seed in seeds:
-                            tasks.append(dict(common, seed=seed,
-                                              memory=getattr(args, "memory", 0)))
-                    else:
-                        tasks.append(common)
+    for size, density, flood in sorted(cells, key=lambda c: -c[0]):
+        for method in args.methods:
+            common = {"size": size, "density": density, "flood": flood, "method": method,
+                      "pairs": args.pairs, "train": train_cfg.to_dict(),
+                      "split": getattr(args, "split", "standard"),
+                      "eval_seed": train_cfg.seed,
+                      "runs": str(out / "runs"), "cells": str(out / "cells")}
+            if method in LEARNED:
+                for seed in seeds:
+                    tasks.append(dict(common, seed=seed,
+                                      memory=getattr(args, "memory", 0)))
+            else:
+                tasks.append(common)
     return tasks
+
+
+def parse_cells(specs) -> list[tuple[int, str, str]]:
+    """``["32-sparse-A", ...]`` as cells; ``["report"]``: the cells whose success rate the
+    report states (``docs/reported-success-rates.csv``, kind ``stated``)."""
+    if not specs:
+        return []
+    cells = []
+    for spec in specs:
+        if spec == "report":
+            rep = load_reported(default_reported())
+            if not rep:
+                raise ValueError("--cells report: docs/reported-success-rates.csv not found")
+            cells += [c for c, (v, kind, _) in rep.items() if v is not None and kind == "stated"]
+        else:
+            cells.append(spec if isinstance(spec, tuple) else cell_spec(spec))
+    return list(dict.fromkeys(cells))
+
+
+def cell_spec(spec: str):
+    """``SIZE-DENSITY-FLOOD`` -> ``(size, density, flood)``; ``report`` stays as it is."""
+    if spec == "report":
+        return spec
+    parts = spec.split("-")
+    if len(parts) != 3 or not parts[0].isdigit() or parts[1] not in DENSITY_ORDER \
+            or parts[2] not in FLOOD_TYPES:
+        raise argparse.ArgumentTypeError(
+            f"expected SIZE-DENSITY-FLOOD such as 32-sparse-A, or report; got {spec!r}")
+    return (int(parts[0]), parts[1], parts[2])
 
 
 def _t975(df: int) -> float:
@@ -386,6 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--split", choices=("standard", "validation"), default="standard",
                     help="evaluate on the standard pairs (final numbers) or on the validation "
                          "pairs (for every design and tuning decision)")
+    ap.add_argument("--cells", nargs="+", metavar="CELL", type=cell_spec,
+                    help="cells to run instead of sizes x densities x floods: SIZE-DENSITY-FLOOD "
+                         "(32-sparse-A), or 'report' for the cells the report states a rate for")
     ap.add_argument("--memory", type=int, default=0,
                     help="also evaluate the learned tables with loop-breaking memory of this many "
                          "steps (rows double-q+mem, q-learning+mem; 0 = greedy only)")
