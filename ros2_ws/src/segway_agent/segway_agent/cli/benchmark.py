@@ -359,9 +359,12 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
             curves.setdefault((r["size"], r["density"], r["flood"]), []).append(res["curve"])
     written = []
     for size in sorted({k[0] for k in curves}):
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=100, sharey=True)
+        densities = [d for d in DENSITY_ORDER if any(k[:2] == (size, d) for k in curves)]
+        fig, axes = plt.subplots(1, len(densities), figsize=(5 * len(densities) + 0.5, 3.6),
+                                 dpi=100, sharey=True, squeeze=False)
+        axes = list(axes[0])
         n_seeds = 1
-        for ax, density in zip(axes, DENSITY_ORDER):
+        for ax, density in zip(axes, densities):
             for flood in FLOOD_TYPES:
                 cs = curves.get((size, density, flood))
                 if not cs:
