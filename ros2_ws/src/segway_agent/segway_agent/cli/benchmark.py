@@ -360,7 +360,7 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
     written = []
     for size in sorted({k[0] for k in curves}):
         densities = [d for d in DENSITY_ORDER if any(k[:2] == (size, d) for k in curves)]
-        fig, axes = plt.subplots(1, len(densities), figsize=(5 * len(densities) + 0.5, 3.6),
+        fig, axes = plt.subplots(1, len(densities), figsize=(max(8.0, 5 * len(densities)), 3.6),
                                  dpi=100, sharey=True, squeeze=False)
         axes = list(axes[0])
         n_seeds = 1
@@ -391,7 +391,8 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
                 ax.legend(loc="lower right", fontsize=8)
                 break
         band = f"; mean of {n_seeds} seeds, band: lowest to highest" if n_seeds > 1 else ""
-        fig.suptitle(f"{LEARNED_TITLE.get(method, method)} convergence, {size}x{size} maps{band}")
+        fig.suptitle(f"{LEARNED_TITLE.get(method, method)} convergence, {size}x{size} maps{band}",
+                     fontsize=10)
         fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png")
