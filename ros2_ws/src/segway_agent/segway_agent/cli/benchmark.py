@@ -207,6 +207,8 @@ def aggregate(rows: list[dict]) -> list[dict]:
                     "episodes": sum(r["episodes"] for r in rs),
                     "mean_ticks": _nanmean([r["mean_ticks"] for r in rs]),
                     "final_epoch_success": (sum(hist) / len(hist)) if hist else None,
+                    # the same number under the name a reader needs: exploring and still learning
+                    "training_time_success": (sum(hist) / len(hist)) if hist else None,
                     "states": (sum(r["states"] for r in rs if "states" in r) / n)
                     if "states" in rs[0] else None,
                     "seconds": sum(r["seconds"] for r in rs),
@@ -256,8 +258,8 @@ def write_outputs(out: Path, results: list[dict], meta: dict, reported: dict) ->
     per_seed = sorted(_rows_of(results), key=order)
     rows = sorted(aggregate(per_seed), key=order)
     cols = ["size", "density", "flood", "method", "success_rate", "ci95_low", "ci95_high", "seeds",
-            "seed_sd", "split", "successes", "episodes", "mean_ticks", "final_epoch_success",
-            "states", "seconds", "per_seed"]
+            "seed_sd", "split", "successes", "episodes", "mean_ticks", "training_time_success",
+            "final_epoch_success", "states", "seconds", "per_seed"]
     written = [_write_csv(out / "results.csv", rows, cols)]
     seed_cols = ["size", "density", "flood", "method", "split", "seed", "memory", "success_rate",
                  "ci95_low", "ci95_high", "successes", "episodes", "mean_ticks",
