@@ -204,3 +204,13 @@ def test_flood_speed_tool(tmp_path, capsys):
     assert (tmp_path / "flood_speed.png").stat().st_size > 1000
     assert main(argv[:5] + ["0"] + argv[7:]) == 2
     assert "--speeds must be > 0" in capsys.readouterr().err
+
+
+def test_benchmark_cells_option():
+    from segway_agent.cli.benchmark import build_parser, parse_cells
+    args = build_parser().parse_args(["--cells", "report", "16-dense-E"])
+    cells = parse_cells(args.cells)
+    assert cells[:3] == [(32, "sparse", "A"), (32, "sparse", "D"), (32, "sparse", "E")]
+    assert len(cells) == 9 and cells[-1] == (16, "dense", "E")
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["--cells", "32-foggy-A"])
