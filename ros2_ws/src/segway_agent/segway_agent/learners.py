@@ -1,6 +1,6 @@
 """Tabular Q-learning and Double Q-learning with dynamic Q-tables.
 
-Both learners are generic: a state is any hashable value (the hazard world's 84-byte observation
+Both learners are generic: a state is any hashable value (the hazard world's 72-byte observation
 key, an int on a toy MDP), and there are ``n_actions`` actions. A Q-table is a dict that grows as
 states are *updated* (the report's "dynamic Q-table"); looking up an unseen state reads
 ``q_init`` for every action and stores nothing.
