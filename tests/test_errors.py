@@ -211,12 +211,12 @@ def test_a_failed_worker_task_is_one_line_naming_the_task(tmp_path, capsys):
             "random", "--iterations", "4", "--pairs", "1", "--out", str(tmp_path), "--quiet"]
     assert bench(argv + ["--workers", "1"]) == 0
     capsys.readouterr()
-    (tmp_path / "cells" / "16-sparse-B-double-q.json").unlink()
+    (tmp_path / "cells" / "16-sparse-B-double-q-s0.json").unlink()
     (tmp_path / "cells" / "16-sparse-B-random.json").unlink()
     [ck] = tmp_path.glob("runs/*/checkpoint.npz")
     ck.write_bytes(b"broken")
     assert bench(argv + ["--workers", "2"]) == 2  # the QTableError is raised inside a worker
-    last = _one_line_error(capsys, "error: task 16-sparse-B-double-q: ")
+    last = _one_line_error(capsys, "error: task 16-sparse-B-double-q-s0: ")
     assert f"{ck}: not a Q-table file" in last and "tasks finished and kept" in last
 
 

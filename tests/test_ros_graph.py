@@ -36,7 +36,7 @@ from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
 from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables
-from segway_agent.policies import AStarPolicy
+from segway_agent.policies import DEFAULT_MEMORY, AStarPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "ros2_ws" / "install"
@@ -72,7 +72,8 @@ def engine_replay(fail_at: int):
     sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
     w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
     astar = AStarPolicy(forecast=False)
-    learned = load_tables(str(DEFAULT_QTABLE), 0)[0]  # the agent's seed 0 breaks ties
+    # the agent's seed 0 breaks ties; its default loop-breaking memory
+    learned = load_tables(str(DEFAULT_QTABLE), 0, DEFAULT_MEMORY)[0]
     path = [w.agent]
     while not w.done:
         if w.tick < fail_at:
@@ -84,10 +85,11 @@ def engine_replay(fail_at: int):
     return path, w.status.name
 
 
-@pytest.mark.parametrize("fail_at, outcome", [(12, "SUCCEEDED"), (8, "FAILED")])
+@pytest.mark.parametrize("fail_at, outcome", [(12, "SUCCEEDED"), (14, "SUCCEEDED")])
 def test_lockstep_is_deterministic_and_matches_the_engine(ctx, fail_at, outcome):
-    """Same seed, same run, twice; and step for step what engine + A* + Q-tables do alone
-    (so the nodes only translate). Failing at tick 8 the learned policy loses the citizen."""
+    """Same seed, same run, twice; and step for step what engine + A* + Q-tables (with the
+    agent's loop-breaking memory) do alone, so the nodes only translate. Failing at tick 14 the
+    learned policy takes a detour (41 ticks instead of 30)."""
     a = run_graph(world=WORLD, fail_at=fail_at, timeout=60, context=ctx)
     b = run_graph(world=WORLD, fail_at=fail_at, timeout=60, context=ctx)
     assert a.outcome == outcome

@@ -541,9 +541,9 @@ def test_demo_records_an_mcap_bag_that_reads_back(tmp_path):
     assert {"/map", "/flood", "/pose", "/phase", "/cmd_move", "/trail", "/plan", "/outcome",
             "/proximity", "/sonar", "/hazard_regions", "/sensor_failure"} <= set(msgs)
     assert [m.phase for m in msgs["/phase"]] == [P.PERCEPTION, P.ACTION, P.INSURANCE, P.SUCCEEDED]
-    assert msgs["/outcome"][-1].status == EpisodeOutcome.SUCCEEDED and msgs["/outcome"][-1].tick == 33
+    assert msgs["/outcome"][-1].status == EpisodeOutcome.SUCCEEDED and msgs["/outcome"][-1].tick == 30  # the default demo
     trail = msgs["/trail"][-1]
-    assert len(trail.poses) == 34 and trail.header.frame_id == "map"
+    assert len(trail.poses) == msgs["/outcome"][-1].tick + 1 and trail.header.frame_id == "map"
     plan = next(m for m in msgs["/plan"] if m.poses)
     assert plan.poses[-1].pose.position.x < 2.0  # ends in the safe zone (the two west columns)
     assert all(m.controller == "/agent" for m in msgs["/cmd_move"])
@@ -589,14 +589,14 @@ def test_rviz_config_shows_what_the_graph_publishes():
 def test_agent_names_the_field_when_the_tables_do_not_fit_the_messages():
     """The agent no longer declares the observation's shape; it checks the table against what
     the messages carry, and names the field."""
-    procs = [start("hazard_sim", "station", "regions:=4"), start("segway_agent", "agent"),
-             start("hazard_sim", "world", "lockstep:=true", "loop:=false")]
+    procs = [start("hazard_sim", "station"), start("segway_agent", "agent"),
+             start("hazard_sim", "world", "lockstep:=true", "loop:=false", "window:=6")]
     try:
         time.sleep(8)  # the lockstep episode runs in well under a second once all are up
     finally:
         results = stop_all(procs)
     err = results[1][2]
-    assert "trained with regions 2" in err and "regions_per_side 4" in err, err[-2000:]
+    assert "trained with window 8" in err and "proximity carries size 6" in err, err[-2000:]
 
 
 def test_package_manifests_are_well_formed():

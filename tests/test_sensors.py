@@ -16,7 +16,7 @@ def test_sensors_match_naive_reference(seed, kind, window, sonar_range, regions,
                                        ticks, density):
     m = generate_map(size, density=density, seed=seed)
     sensors = SensorConfig(window=window, sonar_range=sonar_range, regions=regions,
-                           forecast=forecast)
+                           forecast=forecast, station=True)
     w = HazardWorld(m, FloodConfig(kind), sensors, max_steps=200)
     rng = np.random.default_rng(seed)
     w.reset(rng)

@@ -80,7 +80,8 @@ def test_train_cli(tmp_path, capsys):
     assert train_main(argv) == 0
     text = capsys.readouterr().out
     assert "greedy policy on 5 standard pairs" in text
-    assert json.loads((out / "evaluation.json").read_text())["episodes"] == 5
+    report = json.loads((out / "evaluation.json").read_text())
+    assert report["greedy"]["episodes"] == 5 and report["memory32"]["episodes"] == 5
     assert train_main(argv + ["--no-resume"]) == 2
     assert "already holds a run" in capsys.readouterr().err
     assert train_main(["--size", "16", "--out", str(tmp_path / "x"), "--alpha", "3", "--quiet"]) == 2
@@ -100,8 +101,36 @@ def test_benchmark_resumes_only_matching_tasks(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "2 tasks (1 already done)" in out
     rows = (tmp_path / "results.csv").read_text().splitlines()
-    assert rows[0].startswith("size,density,flood,method,success_rate") and len(rows) == 3
-    assert (tmp_path / "results.md").read_text().count("| 16 | sparse | B |") == 1
+    # double-q, double-q+mem (the deployed policy's memory, on by default) and random
+    assert rows[0].startswith("size,density,flood,method,success_rate") and len(rows) == 4
+    main_table = (tmp_path / "results.md").read_text().split("Training-time")[0]
+    assert main_table.count("| 16 | sparse | B |") == 1
+
+
+def test_benchmark_seeds_split_and_memory(tmp_path, capsys):
+    """Several training seeds give one row per seed in results_by_seed.csv and the mean with a
+    95 % interval across seeds in results.csv; baselines run once per cell."""
+    import csv
+
+    from segway_agent.cli.benchmark import main as bench
+    argv = ["--sizes", "16", "--densities", "sparse", "--floods", "B", "--methods", "double-q",
+            "random", "--iterations", "60", "--pairs", "5", "--workers", "1", "--seeds", "0", "1",
+            "2", "--split", "validation", "--memory", "8", "--out", str(tmp_path), "--quiet"]
+    assert bench(argv) == 0
+    assert "4 tasks (0 already done)" in capsys.readouterr().out
+    rows = {r["method"]: r for r in csv.DictReader(open(tmp_path / "results.csv"))}
+    assert set(rows) == {"double-q", "double-q+mem", "random"}
+    dq = rows["double-q"]
+    assert dq["seeds"] == "3" and dq["split"] == "validation"
+    rates = [float(v) for v in dq["per_seed"].split()]
+    assert float(dq["success_rate"]) == pytest.approx(sum(rates) / 3, abs=1e-3)
+    assert float(dq["ci95_low"]) <= float(dq["success_rate"]) <= float(dq["ci95_high"])
+    by_seed = list(csv.DictReader(open(tmp_path / "results_by_seed.csv")))
+    assert sorted((r["method"], r["seed"]) for r in by_seed if r["method"] == "double-q") == [
+        ("double-q", "0"), ("double-q", "1"), ("double-q", "2")]
+    assert (tmp_path / "convergence_16.png").exists()
+    md = (tmp_path / "results.md").read_text()
+    assert "validation pairs" in md and "3 training seed(s) 0, 1, 2" in md
 
 
 def test_evaluate_cli(tmp_path, capsys):
@@ -124,21 +153,27 @@ def test_evaluate_cli(tmp_path, capsys):
     assert "not a Q-table file" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("learner, rule, bounded", [("double_q", "random", False),
-                                                     ("double_q", "alternate", True), ("q", "random", False)])
-def test_fused_training_loop_equals_the_generic_one(learner, rule, bounded):
-    """The fast path inlines act/update: same tables, same successes, same RNG state."""
+@pytest.mark.parametrize("learner, rule, bounded, backoff", [
+    ("double_q", "random", False, "none"), ("double_q", "alternate", True, "none"),
+    ("q", "random", False, "none"), ("double_q", "random", False, "layout+near"),
+    ("double_q", "alternate", True, "near"), ("q", "random", False, "layout")])
+def test_fused_training_loop_equals_the_generic_one(learner, rule, bounded, backoff):
+    """The fast path inlines act/update: same tables (every level), same successes, same RNG
+    state."""
     import numpy as np
 
     from hazard_sim import FloodConfig, HazardWorld, benchmark_map
+    from hazard_sim.sensors import SensorConfig
     from segway_agent.learners import LearnerConfig, make_learner
-    from segway_agent.training import run_training_episode
+    from segway_agent.training import learner_abstraction, run_training_episode
 
     results = []
     for fast in (True, False):
         bm = benchmark_map(16, "sparse", 0)
         w = HazardWorld(bm.map, FloodConfig("E", ping_rate=0.05), rewards=TrainConfig().rewards)
-        lr = make_learner(learner, 8, LearnerConfig(alpha=0.4, update_rule=rule, bounded=bounded), seed=3)
+        cfg = LearnerConfig(alpha=0.4, update_rule=rule, bounded=bounded, backoff=backoff)
+        lr = make_learner(learner, 8, cfg, seed=3,
+                          abstraction=learner_abstraction(cfg, SensorConfig()))
         rng = np.random.default_rng(5)
         wins = []
         for _ in range(300):

@@ -72,3 +72,5 @@
     astar_margin: 0
     # seed of the agent's tie-breaking: A*'s fallback moves and equal Q-values in Insurance; 0-2147483647
     seed: 0
+    # Insurance: loop-breaking memory, the policy's own recent (observation, action) pairs it will not repeat [steps]; 0-10000; 0 = the plain greedy policy
+    memory: 32

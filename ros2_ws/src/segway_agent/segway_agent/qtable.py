@@ -13,7 +13,9 @@ member              dtype, shape       meaning
 ``int_keys``        int64 (N,)         the N states, when they are ints
 ``q0`` [, ``q1``]   float64 (N, A)     each table's values, rows aligned with the states
 ``in0`` [, ``in1``] bool (N,)          whether the state is in that table (Double-Q's two tables
-                                       need not hold the same states)
+                                       need not hold the same states); with back-off levels
+                                       the tables are numbered level-major (``q2``, ``q3``:
+                                       level 1's QA, QB), and the states are the union over all
 ``visits0`` [...]   int64 (N, A)       per-entry update counts (visit-based learning rate only)
 ==================  =================  ========================================================
 
@@ -27,8 +29,8 @@ at load time) and ``training`` (free-form statistics).
 from __future__ import annotations
 
 import io
-import json
 import math
+import json
 import os
 import zipfile
 import zlib
@@ -38,7 +40,7 @@ import numpy as np
 
 from hazard_sim.fileio import atomic_write_bytes
 from hazard_sim.scenario import check as scenario_check
-from hazard_sim.sensors import SensorConfig
+from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS
 
 from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner
@@ -50,7 +52,8 @@ OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, se
 
 def observation_meta(sensors: SensorConfig) -> dict:
     """What a Q-table's states mean (the file's ``observation``); a table only fits worlds with
-    the same."""
+    the same. Files written before the ``station`` option have no ``station`` field: their keys
+    include the station (:func:`check_observation` reads a missing field as true)."""
     return {"encoding": OBSERVATION_ENCODING, "n_actions": N_ACTIONS, **sensors.to_dict()}
 
 
@@ -61,8 +64,7 @@ class QTableError(ValueError):
 def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: dict | None = None,
                  training: dict | None = None) -> Path:
     """Write ``learner`` to ``path`` atomically (a reader never sees half a file)."""
-    states = list(learner.tables[0].keys() | learner.tables[-1].keys()) if learner.n_tables > 1 \
-        else list(learner.tables[0].keys())
+    states = list(set().union(*(tab.keys() for tab in learner.tables)))
     arrays: dict[str, np.ndarray] = {}
     if all(isinstance(s, (bytes, bytearray)) for s in states):
         key_kind = "bytes"
@@ -80,8 +82,8 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
         arrays["int_keys"] = np.array(states, np.int64)
     else:
         raise QTableError("only bytes or int states can be saved (got other state types)")
-    zero = list(learner._zero)
-    for t in range(learner.n_tables):
+    zero = [learner.config.q_init] * learner.n_actions
+    for t in range(len(learner.tables)):
         tab = learner.tables[t]
         arrays[f"q{t}"] = np.array([tab.get(s, zero) for s in states], np.float64).reshape(
             len(states), learner.n_actions)
@@ -90,15 +92,11 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
             vis = learner.visits[t]
             arrays[f"visits{t}"] = np.array([vis.get(s, [0] * learner.n_actions) for s in states],
                                             np.int64).reshape(len(states), learner.n_actions)
-    rng_state = learner.rng.getstate()
     meta = {
         "format": FORMAT, "version": VERSION, "learner": learner.kind,
         "n_actions": learner.n_actions, "key_kind": key_kind, "n_states": len(states),
         "config": learner.config.to_dict(),
-        "state": {"epsilon": learner.epsilon, "decays": learner.decays,
-                  "episodes": learner.episodes, "updates": learner.updates,
-                  "next_table": getattr(learner, "_next_table", 0),
-                  "rng": [rng_state[0], list(rng_state[1]), rng_state[2]]},
+        "state": learner.get_state(),
         "observation": observation or {},
         "training": training or {},
     }
@@ -273,21 +271,23 @@ def _key_size(obs: dict) -> int | None:
     """Bytes per observation key (``SensorConfig.key_size``) if the file's observation says."""
     if "encoding" not in obs or "window" not in obs or "regions" not in obs:
         return None
-    return obs["window"] ** 2 + 4 + obs["regions"] ** 2
+    station = obs.get("station", True)  # files before the option carry the station
+    return obs["window"] ** 2 + 4 + (obs["regions"] ** 2 if station else 0)
 
 
 def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
     """Raise naming every field where the file's observation configuration differs."""
-    got = meta.get("observation", {})
+    got = {"station": True, **meta.get("observation", {})}  # files before the station option
     diffs = [f"{k}: file has {got.get(k)!r}, expected {v!r}" for k, v in sorted(expected.items())
              if got.get(k) != v]
     if diffs:
         raise QTableError(f"{path}: observation configuration does not match ({'; '.join(diffs)})")
 
 
-def _states(z, meta: dict, path) -> list:
-    """The file's states, validated: dtype, shape, length against the observation's key size,
-    no duplicates, at most ``MAX_STATES``."""
+def _states(z, meta: dict, path, lengths: set | None = None) -> list:
+    """The file's states, validated: dtype, shape, length against the observation's key size
+    (or ``lengths``: the exact and back-off keys' sizes), no duplicates, at most
+    ``MAX_STATES``."""
     if meta["key_kind"] == "int":
         keys = _array(z, "int_keys", path, "i", (-1,))
         if len(keys) > MAX_STATES:
@@ -311,9 +311,11 @@ def _states(z, meta: dict, path) -> list:
             raise QTableError(f"{path}: inconsistent key offsets (they must rise from 0 to the "
                               f"length of 'key_data', {len(data)})")
         L = _key_size(meta["observation"])
-        if L is not None and (d != L).any():
-            raise QTableError(f"{path}: states must be {L} bytes long for this observation "
-                              f"(window, sonar, station), got lengths {sorted(set(d.tolist()))[:5]}")
+        allowed = lengths if lengths is not None else ({L} if L is not None else None)
+        if allowed is not None and not set(d.tolist()) <= allowed:
+            raise QTableError(f"{path}: states must be {sorted(allowed)} bytes long for this "
+                              f"observation (window, sonar, station, back-off levels), got "
+                              f"lengths {sorted(set(d.tolist()))[:5]}")
         raw = data.tobytes()
         bounds = off.tolist()
         states = [raw[bounds[i]:bounds[i + 1]] for i in range(len(bounds) - 1)]
@@ -362,10 +364,22 @@ def _load(z, path, expect_observation, expect_learner):
         raise QTableError(f"{path}: bad learner configuration (epsilon must be an object, got "
                           f"{config.epsilon!r})")
     n_actions = meta["n_actions"]
-    learner = LEARNERS[meta["learner"]](n_actions, config, seed=0)
-    states = _states(z, meta, path)
+    abstraction, lengths = None, None
+    if config.backoff != "none":  # the back-off levels' keys come from the observation
+        try:
+            obs = meta["observation"]
+            sensors = SensorConfig.from_dict({k: obs[k] for k in ("window", "sonar_range",
+                                                                 "regions", "forecast", "station")
+                                              if k in obs})
+            abstraction = key_abstraction(config.backoff, sensors)
+        except (TypeError, ValueError, KeyError) as exc:
+            raise QTableError(f"{path}: bad observation configuration ({exc})") from None
+        # exact keys and each level's coarser keys
+        lengths = {sensors.key_size} | {len(k) for k in abstraction(bytes(sensors.key_size))}
+    learner = LEARNERS[meta["learner"]](n_actions, config, seed=0, abstraction=abstraction)
+    states = _states(z, meta, path, lengths)
     N = len(states)
-    for t in range(learner.n_tables):
+    for t in range(len(learner.tables)):  # each estimator at each back-off level
         q = _array(z, f"q{t}", path, "f", (N, n_actions))
         if not np.isfinite(q).all():
             raise QTableError(f"{path}: table q{t} holds non-finite values")
@@ -395,11 +409,7 @@ def _load(z, path, expect_observation, expect_learner):
         if not (_is_int(v) and isinstance(internal, list) and all(_is_int(x) for x in internal)
                 and (gauss is None or isinstance(gauss, float))):
             raise ValueError("rng must be [version, [ints], gauss]")
-        learner.rng.setstate((v, tuple(internal), gauss))
+        learner.set_state(st)
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise QTableError(f"{path}: bad learner state in metadata ({exc})") from None
-    learner.epsilon = float(eps)
-    learner.decays, learner.episodes, learner.updates = st["decays"], st["episodes"], st["updates"]
-    if hasattr(learner, "_next_table"):
-        learner._next_table = nxt
     return learner, meta

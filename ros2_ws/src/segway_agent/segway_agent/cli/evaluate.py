@@ -25,7 +25,7 @@ from hazard_sim.scenario import names
 from hazard_sim.world import HazardWorld
 
 from ..evaluation import episode_rng, evaluate
-from ..policies import LearnedPolicy, make_policy
+from ..policies import DEFAULT_MEMORY, LearnedPolicy, make_policy
 from ..qtable import QTableError, check_observation, load_learner, observation_meta
 from ..training import table_scenario
 from .options import MAX_PAIRS, add_scenario_arguments, scenario_of
@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=SEED, default=0, help="seed of the episodes' flood draws")
     ap.add_argument("--gif", type=Path, help="record the first episode as a GIF")
     ap.add_argument("--json", type=Path, help="write the result as JSON")
+    ap.add_argument("--memory", type=int_range(0, 10_000), default=DEFAULT_MEMORY,
+                    help="with --qtable: the policy's loop-breaking memory [steps] (0 = plain "
+                         f"greedy; default {DEFAULT_MEMORY}, what the agent node deploys)")
     # with --qtable, the sensors and rewards come from the table's own metadata
     add_scenario_arguments(ap)
     return ap
@@ -74,8 +77,9 @@ def _main(args) -> int:
         check_observation(meta, observation_meta(sc.sensor_config()), args.qtable)
 
         def make():
-            return LearnedPolicy(learner)
-        name = f"{meta['learner']} from {args.qtable}"
+            return LearnedPolicy(learner, memory=args.memory)
+        name = f"{meta['learner']} from {args.qtable}" + (f" (memory {args.memory})"
+                                                          if args.memory else " (greedy)")
     else:
         def make():
             return make_policy(args.policy, seed=args.seed)

@@ -22,7 +22,7 @@ from hazard_sim.fileio import atomic_write_text, remove_stale_temporaries
 
 from ..evaluation import evaluate
 from ..learners import LEARNERS
-from ..policies import LearnedPolicy
+from ..policies import DEFAULT_MEMORY, LearnedPolicy
 from ..qtable import QTableError, read_meta
 from ..training import DEFAULT_LEARNER, TrainConfig, train
 from .options import (MAX_PAIRS, add_learner_arguments, add_scenario_arguments,
@@ -44,6 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--checkpoint-every", type=int_range(0, note="0 = only at the end"),
                     default=50, help="iterations between checkpoints (default 50; 0 = only at the end)")
     ap.add_argument("--no-resume", action="store_true", help="refuse to resume an existing run")
+    ap.add_argument("--memory", type=int_range(0, 10_000), default=DEFAULT_MEMORY,
+                    help="the final evaluation also runs the policy with this loop-breaking "
+                         f"memory [steps] (default {DEFAULT_MEMORY}, as the agent node deploys it;"
+                         " 0 = greedy only)")
     ap.add_argument("--eval-pairs", type=int_range(0, MAX_PAIRS, note="0 = skip"), default=100,
                     help=f"standard pairs per map for the final greedy evaluation, 0-{MAX_PAIRS} "
                          "(0 = skip; default 100)")
@@ -86,12 +90,16 @@ def _main(args) -> int:
           f"{res.learner.n_states} states")
     print(f"wrote {args.out / 'qtable.npz'}, {args.out / 'curve.csv'}, {args.out / 'curve.png'}")
     if args.eval_pairs > 0:
-        ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, maps=cfg.maps,
-                      pairs=args.eval_pairs, seed=cfg.seed)
-        lo, hi = ev.ci95
-        print(f"greedy policy on {ev.episodes} standard pairs: success {ev.rate:.1%} "
-              f"(95% CI {lo:.1%}-{hi:.1%})")
-        atomic_write_text(args.out / "evaluation.json", json.dumps(ev.to_dict(), indent=2) + "\n")
+        report = {}
+        for mem in dict.fromkeys([0, args.memory]):  # greedy, then as the agent deploys it
+            ev = evaluate(lambda: LearnedPolicy(res.learner, memory=mem), cfg.scenario,
+                          maps=cfg.maps, pairs=args.eval_pairs, seed=cfg.seed)
+            lo, hi = ev.ci95
+            what = "greedy policy" if not mem else f"policy with memory {mem}"
+            print(f"{what} on {ev.episodes} standard pairs: success {ev.rate:.1%} "
+                  f"(95% CI {lo:.1%}-{hi:.1%})")
+            report["greedy" if not mem else f"memory{mem}"] = ev.to_dict()
+        atomic_write_text(args.out / "evaluation.json", json.dumps(report, indent=2) + "\n")
     return 0
 
 

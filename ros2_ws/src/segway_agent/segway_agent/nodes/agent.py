@@ -61,11 +61,17 @@ OBSERVATION_FIELDS = (("window", "proximity", "size", "window"),
 PER_TICK = ("flood_state", "pose", "flood", "proximity", "sonar", "hazard_regions")
 
 
-def load_tables(path: str, seed: int):
-    """The Insurance policy and the table's metadata; ``seed`` seeds its tie-breaking."""
+def load_tables(path: str, seed: int, memory: int):
+    """The Insurance policy and the table's metadata; ``seed`` seeds its tie-breaking,
+    ``memory`` is its loop-breaking memory [steps]."""
     learner, meta = load_learner(path)
     learner.rng.seed(seed)
-    return LearnedPolicy(learner), meta
+    return LearnedPolicy(learner, memory=memory), meta
+
+
+def uses_station(meta: dict) -> bool:
+    """Whether the table's keys hold the station vector (files before the option do)."""
+    return bool(meta.get("observation", {}).get("station", True))
 
 
 class AgentNode(Node):
@@ -75,7 +81,8 @@ class AgentNode(Node):
         params.declare(self, AGENT)
         p = self.get_parameter
         self.qtable_path = p("qtable").value or str(DEFAULT_QTABLE)
-        self.learner_policy, self.table_meta = load_tables(self.qtable_path, p("seed").value)
+        self.learner_policy, self.table_meta = load_tables(self.qtable_path, p("seed").value,
+                                                           p("memory").value)
         self.astar = AStarPolicy(forecast=False, margin=p("astar_margin").value, seed=p("seed").value)
         self.machine = PhaseMachine(boarding_ticks=p("boarding_ticks").value)
         self._log_tables()
@@ -124,8 +131,10 @@ class AgentNode(Node):
                 path = prm.value or str(DEFAULT_QTABLE)
                 seed = next((q.value for q in params_ if q.name == "seed"),
                             self.get_parameter("seed").value)
+                memory = next((q.value for q in params_ if q.name == "memory"),
+                              self.get_parameter("memory").value)
                 try:
-                    self._new_tables = (path, *load_tables(path, seed))
+                    self._new_tables = (path, *load_tables(path, seed, memory))
                 except QTableError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
         return res
@@ -138,6 +147,9 @@ class AgentNode(Node):
             self._log_tables()
         elif "seed" in names:
             self.learner_policy.learner.rng.seed(names["seed"])
+        if "memory" in names and "qtable" not in names:
+            self.learner_policy.memory = names["memory"]
+            self.learner_policy.reset()
         if "seed" in names:
             self.astar.rng = np.random.default_rng(names["seed"])
         if "astar_margin" in names:
@@ -220,6 +232,7 @@ class AgentNode(Node):
         self.max_steps = msg.max_steps
         self.machine.reset(keep_sensors=True)
         self.astar.reset()
+        self.learner_policy.reset()  # the loop-breaking memory is per episode
         self.acted_tick = -1
         self._last_cmd = None
         self._mismatch = None
@@ -294,6 +307,8 @@ class AgentNode(Node):
         """What in the messages differs from the Q-table's observation, or None."""
         obs = self.table_meta.get("observation", {})
         for field, topic, attr, param in OBSERVATION_FIELDS:
+            if topic == "hazard_regions" and not uses_station(self.table_meta):
+                continue  # the report's E = (F, S): the station vector is not in the key
             got = getattr(self.latest[topic], attr)
             if field in obs and obs[field] != got:
                 return (f"the Q-table {self.qtable_path} was trained with {field} {obs[field]}, but "
@@ -359,8 +374,9 @@ class AgentNode(Node):
                 self._command(MoveCommand.STAY, t)
                 return
             prox, son, reg = (self.latest[n] for n in ("proximity", "sonar", "hazard_regions"))
+            station = bytes(reg.regions) if uses_station(self.table_meta) else b""
             key = observation_key(bytes(prox.cells), (son.north, son.east, son.south, son.west),
-                                  bytes(reg.regions))
+                                  station)
             self._command(self.learner_policy.act_key(key), t)
 
     def _command(self, action: int, tick: int) -> None:

@@ -25,6 +25,8 @@ from hazard_sim.fileio import atomic_write_text
 from hazard_sim.nodes.common.declarations import STATION, WORLD, node_setting
 from hazard_sim.scenario import Setting, params_yaml
 
+from ..policies import DEFAULT_MEMORY
+
 AGENT: list[Setting] = [
     node_setting("qtable", "", "Q-table file of the Insurance phase (.npz); a new value is "
                  "loaded and checked at once", zero=""),
@@ -34,6 +36,9 @@ AGENT: list[Setting] = [
                  "cells", 0, 64),
     node_setting("seed", 0, "seed of the agent's tie-breaking: A*'s fallback moves and equal "
                  "Q-values in Insurance", low=0, high=2**31 - 1),
+    node_setting("memory", DEFAULT_MEMORY, "Insurance: loop-breaking memory, the policy's own recent "
+                 "(observation, action) pairs it will not repeat", "steps", 0, 10_000,
+                 zero="the plain greedy policy"),
 ]
 
 GRAPH: dict[str, list[Setting]] = {"world": WORLD, "station": STATION, "agent": AGENT}

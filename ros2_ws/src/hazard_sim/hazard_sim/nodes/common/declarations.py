@@ -22,9 +22,13 @@ def node_setting(name: str, default, help: str, unit: str = "", low=None, high=N
 
 
 STATION_OWN = ("regions", "forecast")
+# whether the robot's key holds the station vector is a fact of its Q-table (the agent reads
+# it from the file); the world and the station publish the same either way
+KEY_ONLY = ("station",)
 
 #: The world node: the scenario (less the station's settings and the rewards) and its own.
-WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"), skip=STATION_OWN) + [
+WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"),
+                                      skip=STATION_OWN + KEY_ONLY) + [
     node_setting("seed", 0, "seed of the flood draws and of a pair drawn at random", low=0,
                  high=2**31 - 1),
     node_setting("pair_index", 0, "standard (start, safe point) pair of the benchmark map",
@@ -46,7 +50,7 @@ WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"), sk
 ]
 
 #: The observation station: its two scenario settings and its rate.
-STATION: list[Setting] = ros_parameters(("sensors",), skip=("window", "sonar_range")) + [
+STATION: list[Setting] = ros_parameters(("sensors",), skip=("window", "sonar_range") + KEY_ONLY) + [
     node_setting("rate", 10.0, "re-broadcast rate of the latest region vector", "Hz", 0.1,
                  1000.0),
 ]
