@@ -29,6 +29,8 @@ setup(
             "evaluate = segway_agent.cli.evaluate:main",
             "train = segway_agent.cli.train:main",
             "benchmark = segway_agent.cli.benchmark:main",
+            "tune = segway_agent.cli.tune:main",
+            "flood_speed = segway_agent.cli.flood_speed:main",
         ],
     },
 )

@@ -46,6 +46,7 @@ from hazard_sim.scenario import arg_type
 from ..backends import BACKENDS, TaskFailed, make_backend
 from ..evaluation import evaluate
 from ..policies import ALIASES, DEFAULT_MEMORY, LearnedPolicy, make_policy
+from ..learners import LearnerConfig
 from ..training import DEFAULT_LEARNER, TrainConfig, train
 from .options import (MAX_PAIRS, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
                       learner_config_of, scenario_of)
@@ -125,12 +126,14 @@ def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
     cells = parse_cells(getattr(args, "cells", None)) or [
         (size, density, flood) for size in args.sizes for density in args.densities
         for flood in args.floods]
+    tuned = getattr(args, "tuned", None) or {}
     tasks = []
     # biggest first, so the pool's last tasks are short ones
     for size, density, flood in sorted(cells, key=lambda c: -c[0]):
+        cfg = tuned.get((size, density), train_cfg)
         for method in args.methods:
             common = {"size": size, "density": density, "flood": flood, "method": method,
-                      "pairs": args.pairs, "train": train_cfg.to_dict(),
+                      "pairs": args.pairs, "train": cfg.to_dict(),
                       "split": getattr(args, "split", "standard"),
                       "eval_seed": train_cfg.seed,
                       "runs": str(out / "runs"), "cells": str(out / "cells")}
@@ -141,6 +144,23 @@ def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
             else:
                 tasks.append(common)
     return tasks
+
+
+def load_settings(path: Path, base: TrainConfig) -> dict:
+    """``tune``'s ``best.json``: ``{(size, density): base with that group's learner settings
+    and rewards}``. A malformed file is a ``ValueError`` naming it."""
+    try:
+        data = json.loads(path.read_text())
+        if data.get("format") != "hazard-relocation-settings":
+            raise ValueError("not a settings file (format hazard-relocation-settings)")
+        out = {}
+        for g in data["groups"]:
+            cfg = replace(base, learner_config=LearnerConfig.from_dict(g["learner_config"]),
+                          scenario=base.scenario.with_(**g.get("rewards", {})))
+            out[(int(g["size"]), str(g["density"]))] = cfg
+        return out
+    except (OSError, KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ValueError(f"--settings {path}: {exc}") from None
 
 
 def parse_cells(specs) -> list[tuple[int, str, str]]:
@@ -437,6 +457,9 @@ def build_parser() -> argparse.ArgumentParser:
                          f"{DEFAULT_MEMORY}, what the agent node deploys)")
     ap.add_argument("--workers", type=int_range(1, 256), default=os.cpu_count() or 1,
                     help="worker processes (default: all cores)")
+    ap.add_argument("--settings", type=Path,
+                    help="tuned learner settings per size and density (tune's best.json); "
+                         "cells of other sizes and densities keep the defaults")
     ap.add_argument("--backend", choices=BACKENDS, default="process",
                     help="where tasks run: process (a local pool of --workers processes; the "
                          "default) or ray (a local Ray with --workers CPUs on 127.0.0.1, or the "
@@ -542,6 +565,7 @@ def _main(args, state: dict) -> int:
     (out / "cells").mkdir(parents=True, exist_ok=True)
     for folder in (out, out / "cells"):
         remove_stale_temporaries(folder)
+    args.tuned = load_settings(args.settings, base) if args.settings else None
     tasks = build_tasks(args, base, out)
     done, todo = [], []
     for t in tasks:

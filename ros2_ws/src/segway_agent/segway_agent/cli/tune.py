@@ -1,0 +1,199 @@
+"""``tune``: search the learner's settings on validation pairs (Optuna), locally or on Ray.
+
+    ros2 run segway_agent tune --size 32 --density sparse --floods A E --trials 16 --out runs/tune-32
+    python -m segway_agent.cli.tune --size 64 --floods C --backend ray --workers 2 --out runs/tune-64
+    python -m segway_agent.cli.tune ... --backend ray --address HEAD:6379   # an existing cluster
+
+A trial trains the learner from scratch with the trial's settings on every flood of
+``--floods`` (the benchmark's protocol: one episode per map per iteration, on the 10 maps of the
+size and density) and scores its greedy policy on **validation pairs**: (start, safe point)
+pairs drawn from each map's start and safe pools, none of them one of its 100 standard pairs, so
+the benchmark's table is never tuned on its own test episodes. The score is the mean success
+over the floods.
+
+Trials run in batches of ``--workers`` (asked and told in trial order), so a seed gives the same
+search on every backend. Each finished trial is appended to ``trials.jsonl`` on the driver and
+replayed into the study when the same command runs again (resume). Outputs: ``trials.csv`` and
+``best.json``, the chosen settings as data; ``benchmark --settings best.json`` uses them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from hazard_sim.fileio import atomic_write_text
+from hazard_sim.floods import FLOOD_TYPES
+
+from ..backends import BACKENDS, TaskFailed, make_backend
+from ..evaluation import evaluate
+from ..policies import LearnedPolicy
+from ..training import DEFAULT_LEARNER, TrainConfig, train
+from .options import add_scenario_arguments, scenario_of
+
+# name: (low, high, log scale); learner fields by name, rewards as reward_<name>, epsilon as eps_*
+SPACE = {
+    "alpha": (0.05, 1.0, True),
+    "gamma": (0.8, 0.995, False),
+    "eps_decay": (0.98, 0.9995, False),
+    "reward_progress": (0.0, 0.1, False),
+    "reward_failure": (-1.0, 0.0, False),
+}
+
+
+def apply_params(base: TrainConfig, params: dict) -> TrainConfig:
+    """``base`` with a trial's settings: learner fields, ``eps_*`` epsilon fields and
+    ``reward_*`` scenario fields."""
+    lc, eps, sc = {}, {}, {}
+    for name, value in params.items():
+        if name.startswith("eps_"):
+            eps[name[4:]] = value
+        elif name.startswith("reward_"):
+            sc[name] = value
+        else:
+            lc[name] = value
+    learner = replace(base.learner_config, **lc)
+    if eps:
+        learner = replace(learner, epsilon=replace(learner.epsilon, **eps))
+    return replace(base, learner_config=learner, scenario=base.scenario.with_(**sc))
+
+
+def run_trial(task: dict) -> dict:
+    """One trial (in a worker): train per flood, score on validation pairs."""
+    base = TrainConfig.from_dict(task["train"])
+    cfg = apply_params(base, task["params"])
+    per_flood = {}
+    for flood in task["floods"]:
+        c = replace(cfg, scenario=cfg.scenario.with_(flood_type=flood))
+        res = train(c, progress=False)
+        ev = evaluate(lambda: LearnedPolicy(res.learner), c.scenario, maps=c.maps,
+                      pairs=task["pairs"], seed=c.seed, split="validation")
+        per_flood[flood] = ev.rate
+    score = sum(per_flood.values()) / len(per_flood)
+    return {"number": task["number"], "params": task["params"], "score": score,
+            "per_flood": per_flood}
+
+
+def _suggest(trial, space: dict) -> dict:
+    return {name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in space.items()}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tune", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=["A"],
+                    help="flood types a trial trains and is scored on (default A)")
+    ap.add_argument("--trials", type=int, default=16, help="trials in all (default 16)")
+    ap.add_argument("--iterations", type=int, default=300,
+                    help="training iterations per trial and flood (default 300)")
+    ap.add_argument("--pairs", type=int, default=20, help="validation pairs per map (default 20)")
+    ap.add_argument("--space", nargs="+", choices=sorted(SPACE), default=sorted(SPACE),
+                    help="settings to search (default all)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the sampler and of training")
+    ap.add_argument("--backend", choices=BACKENDS, default="process")
+    ap.add_argument("--address", help="with --backend ray: join the cluster at HOST:PORT")
+    ap.add_argument("--workers", type=int, default=2, help="trials at a time (default 2)")
+    ap.add_argument("--out", type=Path, required=True)
+    add_scenario_arguments(ap, skip=("map_index", "map_file", "flood_type"))
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    for name in ("trials", "iterations", "pairs", "workers"):
+        if getattr(args, name) < 1:
+            print(f"error: argument --{name}: must be >= 1, got {getattr(args, name)}", file=sys.stderr)
+            return 2
+    try:
+        import optuna
+    except ImportError:
+        print("error: tune needs Optuna: pip install -r requirements-sweeps.txt", file=sys.stderr)
+        return 2
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
+                           learner_config=DEFAULT_LEARNER, seed=args.seed)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    space = {k: SPACE[k] for k in args.space}
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    header = {"size": base.scenario.size, "density": base.scenario.density, "floods": args.floods,
+              "iterations": args.iterations, "pairs": args.pairs, "seed": args.seed,
+              "space": {k: list(v) for k, v in space.items()}, "train": base.to_dict()}
+    log = out / "trials.jsonl"
+    done: list[dict] = []
+    if log.exists():
+        lines = log.read_text().splitlines()
+        if not lines or json.loads(lines[0]) != json.loads(json.dumps(header)):
+            print(f"error: {out} holds a search with other settings; use another --out",
+                  file=sys.stderr)
+            return 2
+        done = [json.loads(line) for line in lines[1:] if line.strip()]
+    else:
+        atomic_write_text(log, json.dumps(header) + "\n")
+
+    sampler = optuna.samplers.TPESampler(seed=args.seed, n_startup_trials=min(8, args.trials))
+    study = optuna.create_study(direction="maximize", sampler=sampler)
+    dists = {k: optuna.distributions.FloatDistribution(lo, hi, log=lg) for k, (lo, hi, lg) in space.items()}
+    for rec in done:  # resume: the finished trials, in order
+        study.add_trial(optuna.trial.create_trial(params=rec["params"], distributions=dists,
+                                                  value=rec["score"]))
+    print(f"tune: {args.trials} trials ({len(done)} done) on {base.scenario.size}x"
+          f"{base.scenario.size} {base.scenario.density}, floods {' '.join(args.floods)}, "
+          f"{args.iterations} iterations, {args.pairs} validation pairs per map, "
+          f"{args.backend} backend with {args.workers} workers -> {out}")
+    try:
+        with make_backend(args.backend, args.workers, args.address) as be:
+            while len(done) < args.trials:
+                batch = [study.ask(dists) for _ in range(min(args.workers, args.trials - len(done)))]
+                tasks = [{"number": len(done) + i, "params": t.params, "train": base.to_dict(),
+                          "floods": args.floods, "pairs": args.pairs} for i, t in enumerate(batch)]
+                results = dict(be.imap(run_trial, tasks))
+                for i, trial in enumerate(batch):  # told in trial order: same search everywhere
+                    rec = results[i]
+                    study.tell(trial, rec["score"])
+                    done.append(rec)
+                    with open(log, "a") as fh:
+                        fh.write(json.dumps(rec) + "\n")
+                    print(f"  trial {rec['number']:3d}: score {rec['score']:.3f} "
+                          + " ".join(f"{k}={v:.4g}" for k, v in rec["params"].items()))
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: {len(done)} trials kept in {log}; run the same command to resume",
+              file=sys.stderr)
+        return 130
+    except (TaskFailed, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    best = max(done, key=lambda r: (r["score"], -r["number"]))
+    chosen = apply_params(base, best["params"])
+    settings = {"format": "hazard-relocation-settings", "version": 1,
+                "groups": [{"size": base.scenario.size, "density": base.scenario.density,
+                            "learner_config": chosen.learner_config.to_dict(),
+                            "rewards": {k: getattr(chosen.scenario, k) for k in best["params"]
+                                        if k.startswith("reward_")},
+                            "validation_score": best["score"], "trial": best["number"],
+                            "search": {k: header[k] for k in ("floods", "iterations", "pairs",
+                                                              "seed", "space")}}]}
+    atomic_write_text(out / "best.json", json.dumps(settings, indent=1) + "\n")
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["trial", "score", *space, *(f"success_{f}" for f in args.floods)])
+    for r in done:
+        w.writerow([r["number"], f"{r['score']:.4f}", *(f"{r['params'][k]:.6g}" for k in space),
+                    *(f"{r['per_flood'][f]:.4f}" for f in args.floods)])
+    atomic_write_text(out / "trials.csv", buf.getvalue())
+    print(f"best: trial {best['number']} score {best['score']:.3f} "
+          + " ".join(f"{k}={v:.4g}" for k, v in best["params"].items()))
+    print(f"wrote {out / 'best.json'} (benchmark --settings {out / 'best.json'}) and {out / 'trials.csv'}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
