@@ -152,10 +152,9 @@ def test_lookups_do_not_grow_the_table():
 
 def test_epsilon_schedule_and_visit_alpha():
     sch = EpsilonSchedule(start=1.0, decay=0.5, floor=0.1)
-    assert [sch.value(k) for k in range(5)] == [1.0, 0.5, 0.25, 0.125, 0.1]
     lr = QLearner(2, LearnerConfig(epsilon=sch), seed=0)
-    for k in range(5):
-        assert lr.epsilon == pytest.approx(sch.value(k))
+    for want in [1.0, 0.5, 0.25, 0.125, 0.1, 0.1]:  # max(floor, start * decay**k)
+        assert lr.epsilon == pytest.approx(want)
         lr.end_episode()
     step = QLearner(2, LearnerConfig(epsilon=EpsilonSchedule(1.0, 0.5, 0.0, "step")), seed=0)
     step.act("s")

@@ -1,4 +1,5 @@
-"""Static checks: undefined names, unused imports and syntax errors (ruff's pyflakes rules)."""
+"""Static checks: ruff (undefined names, unused imports, syntax errors, line length: see
+ruff.toml) and mypy over the pure packages (the engine, learners and tools; not the nodes)."""
 
 import shutil
 import subprocess
@@ -10,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_no_pyflakes_findings():
     ruff = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")
-    res = subprocess.run([ruff, "check", "--select", "F,E9", "--output-format", "concise",
+    res = subprocess.run([ruff, "check", "--output-format", "concise",
                           "ros2_ws/src", "tests", "benchmarks", "scripts"],
                          cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr

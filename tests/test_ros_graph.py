@@ -136,7 +136,7 @@ def test_topics_carry_correctly_sized_data(ctx):
         g = probe.got
         m = g["map"][-1]
         assert (m.info.width, m.info.height, len(m.data)) == (64, 64, 4096)
-        obst = convert.grid_array(m) > 50
+        obst = convert.grid_mask(m)
         assert np.array_equal(obst, benchmark_map(64, "sparse", 0).map.obstacles)  # north up, un-flipped
         assert convert.grid_array(g["safe_zone"][-1])[:, :4].min() == 100
         assert len(g["flood"][-1].data) == 4096

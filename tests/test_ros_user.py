@@ -541,7 +541,8 @@ def test_demo_records_an_mcap_bag_that_reads_back(tmp_path):
     assert {"/map", "/flood", "/pose", "/phase", "/cmd_move", "/trail", "/plan", "/outcome",
             "/proximity", "/sonar", "/hazard_regions", "/sensor_failure"} <= set(msgs)
     assert [m.phase for m in msgs["/phase"]] == [P.PERCEPTION, P.ACTION, P.INSURANCE, P.SUCCEEDED]
-    assert msgs["/outcome"][-1].status == EpisodeOutcome.SUCCEEDED and msgs["/outcome"][-1].tick == 30  # the default demo
+    last = msgs["/outcome"][-1]
+    assert last.status == EpisodeOutcome.SUCCEEDED and last.tick == 30  # the default demo
     trail = msgs["/trail"][-1]
     assert len(trail.poses) == msgs["/outcome"][-1].tick + 1 and trail.header.frame_id == "map"
     plan = next(m for m in msgs["/plan"] if m.poses)

@@ -2,7 +2,8 @@
 Natural Hazards", as a plain Python library (no ROS import), plus thin ROS 2 nodes.
 
 The engine (``scenario``: every setting declared once; ``grid``, ``gridgraph``, ``generator``,
-``floods``, ``sensors``, ``world``, ``render``, ``fileio``) needs numpy only; ``hazard_sim.env`` adds the Gymnasium environment (registered on import of this package
+``floods``, ``sensors``, ``world``, ``render``, ``fileio``) needs numpy only;
+``hazard_sim.env`` adds the Gymnasium environment (registered on import of this package
 when Gymnasium is installed); ``hazard_sim.nodes`` holds the ROS nodes.
 """
 

@@ -120,10 +120,6 @@ class EpsilonSchedule:
         if self.decay_every not in ("episode", "step"):
             raise ValueError(f"decay_every must be 'episode' or 'step', got {self.decay_every!r}")
 
-    def value(self, k: int) -> float:
-        """Epsilon after ``k`` decays."""
-        return max(self.floor, self.start * self.decay ** k)
-
 
 @dataclass(frozen=True)
 class LearnerConfig:

@@ -27,8 +27,6 @@ from .planner import action_towards, best_effort_action, plan
 
 class Policy:
     name = "policy"
-    observation = "none"
-
     def reset(self, world: HazardWorld | None = None) -> None:
         pass
 
@@ -65,8 +63,6 @@ class LearnedPolicy(Policy):
     stays the same) until the water arrives. It uses only the keys and its own actions, nothing
     a robot with failed sensors lacks.
     """
-
-    observation = "partial"
 
     def __init__(self, learner: TabularLearner, explore: bool = False, memory: int = 0) -> None:
         if not isinstance(memory, int) or memory < 0:
@@ -121,8 +117,6 @@ class AStarPolicy(Policy):
     forecast, cells without]. target: ``zone`` (nearest safe cell) or ``goal`` (the pair's safe
     point). ``replans`` counts plans made; ``fallbacks`` counts best-effort moves.
     """
-
-    observation = "full"
 
     def __init__(self, forecast: bool = True, margin: int = 0, target: str = "zone",
                  seed: int | None = 0) -> None:

@@ -36,6 +36,8 @@ from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner, 
 from .qtable import QTableError, load_learner, observation_meta, save_learner
 
 # the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
+# SeedSequence entropy word of a training run's (start, safe point) draws, beside the seed
+PAIR_DRAWS = 0x7EA1
 DEFAULT_LEARNER = LearnerConfig(alpha=0.2, gamma=0.95, backoff="near",
                                 epsilon=EpsilonSchedule(start=1.0, decay=0.995, floor=0.05))
 
@@ -224,7 +226,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
     cfg_dict = cfg.to_dict()
     obs_meta = observation_meta(cfg.sensors)
     learner = new_learner(cfg)
-    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x7EA1]))
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, PAIR_DRAWS]))
     successes: list[bool] = []
     eps_by_epoch: list[float] = []
     states_by_epoch: list[int] = []

@@ -52,7 +52,6 @@ DEFAULT_QTABLE = FsPath(__file__).resolve().parent.parent / "data" / "default_qt
 PARAMETERS = {s.name: s for s in AGENT}
 MAX_SCHEDULED = 64  # pending sensor failures/restores with a future tick
 THROTTLE = 2.0  # [s] repeated log lines (failure storms, mismatches)
-OCCUPIED = 50  # OccupancyGrid value above which a cell counts as set (the world sends 0 / 100)
 #: (table field, message, message field, world parameter) of the observation check
 OBSERVATION_FIELDS = (("window", "proximity", "size", "window"),
                       ("sonar_range", "sonar", "max_range", "sonar_range"),
@@ -345,10 +344,10 @@ class AgentNode(Node):
         if phase == Phase.ACTION:
             if not self._same_tick("pose", "flood") or "map" not in self.latest or "safe_zone" not in self.latest:
                 return
-            obst = self._array("map") > OCCUPIED
-            safe = self._array("safe_zone") > OCCUPIED
+            obst = self._array("map") > convert.OCCUPIED
+            safe = self._array("safe_zone") > convert.OCCUPIED
             codes = np.where(obst, OBSTACLE, 0).astype(np.uint8)
-            codes[convert.grid_array(self.latest["flood"]) > OCCUPIED] = HAZARD
+            codes[convert.grid_mask(self.latest["flood"])] = HAZARD
             res = self.latest["map"].info.resolution
             cell = convert.pose_cell(self.latest["pose"], codes.shape[0], res)
             goal = None

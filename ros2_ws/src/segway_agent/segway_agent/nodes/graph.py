@@ -83,7 +83,8 @@ class Driver(Node):
         self._sent: set = set()
         self.pub_fail = self.create_publisher(SensorFailure, "sensor_failure", STREAM)
         self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
-        self.create_subscription(OccupancyGrid, "safe_zone", lambda m: setattr(self, "safe", convert.grid_array(m) > 50), LATCHED)
+        self.create_subscription(OccupancyGrid, "safe_zone",
+                                 lambda m: setattr(self, "safe", convert.grid_mask(m)), LATCHED)
         self.create_subscription(OccupancyGrid, "flood", self._on_flood, LATCHED)
         self.create_subscription(PoseStamped, "pose", self._on_pose, STREAM)
         self.create_subscription(FloodState, "flood_state", self._on_state, STREAM)
@@ -101,13 +102,13 @@ class Driver(Node):
         return c
 
     def _on_map(self, m):
-        self.map = convert.grid_array(m) > 50
+        self.map = convert.grid_mask(m)
         self.resolution = m.info.resolution
 
     # A tick's messages share one header stamp; a tick is complete once its flood_state, flood
     # grid and pose are all in, whatever order they arrived in.
     def _on_flood(self, m):
-        self._collect(m.header.stamp, flood=convert.grid_array(m) > 50)
+        self._collect(m.header.stamp, flood=convert.grid_mask(m))
 
     def _on_pose(self, m):
         self._collect(m.header.stamp, pose=m)

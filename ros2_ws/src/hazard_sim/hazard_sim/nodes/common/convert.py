@@ -35,6 +35,14 @@ def grid_array(msg: OccupancyGrid) -> np.ndarray:
     return np.frombuffer(msg.data, np.int8).reshape(msg.info.height, msg.info.width)[::-1]
 
 
+OCCUPIED = 50  # an OccupancyGrid value above this counts as set (the world sends 0 or 100)
+
+
+def grid_mask(msg: OccupancyGrid) -> np.ndarray:
+    """``bool (height, width)``, row 0 north: the cells the grid marks (obstacle, safe, water)."""
+    return grid_array(msg) > OCCUPIED
+
+
 def cell_pose(cell: tuple[int, int], height: int, header, resolution: float) -> PoseStamped:
     x, y = cell
     p = PoseStamped()

@@ -6,7 +6,8 @@
   SIGINT to the whole process group and launch forwards a second one while the node is already
   cleaning up. SIGINT and SIGTERM only set a flag, checked between callbacks: no KeyboardInterrupt
   in the middle of rclpy's C++ calls (where it turns into a RuntimeError), and no context shut
-  down under a running callback (rclpy's own handlers, turned off, would do that). Later signals are ignored during the clean-up and while the interpreter
+  down under a running callback (rclpy's own handlers, turned off, would do that). Later
+  signals are ignored during the clean-up and while the interpreter
   exits (SIG_IGN, which Python's finalization keeps; a Python handler would be reset to the
   default, and the second SIGINT would kill the process with -2).
 * A bad parameter, input file or ``--ros-args`` exits 2 with one line naming it.
