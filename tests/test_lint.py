@@ -15,3 +15,18 @@ def test_no_pyflakes_findings():
                           "ros2_ws/src", "tests", "benchmarks", "scripts"],
                          cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_pure_packages_type_check():
+    """mypy over the engine, learners, planner and tools (everything but the rclpy nodes)."""
+    pytest = __import__("pytest")
+    if shutil.which("mypy") is None and not (Path(sys.executable).parent / "mypy").exists():
+        pytest.skip("mypy not installed (requirements.txt installs it)")
+    src = ROOT / "ros2_ws" / "src"
+    files = sorted(str(p.relative_to(src)) for pkg in ("hazard_sim/hazard_sim", "segway_agent/segway_agent")
+                   for p in (src / pkg).rglob("*.py") if "nodes" not in p.parts)
+    res = subprocess.run([sys.executable, "-m", "mypy", "--ignore-missing-imports",
+                          "--follow-imports=silent", "--no-error-summary",
+                          "--cache-dir", str(ROOT / ".mypy_cache"), *files],
+                         cwd=src, capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr

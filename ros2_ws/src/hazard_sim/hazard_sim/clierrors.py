@@ -92,7 +92,8 @@ _OS_REASONS = {
 
 def os_error_message(exc: OSError) -> str:
     """``<path>: <reason>`` for an OS error (the path is the one the OS call was given)."""
-    reason = _OS_REASONS.get(exc.errno) or exc.strerror or str(exc)
+    reason = (_OS_REASONS.get(exc.errno) if exc.errno is not None else None) or exc.strerror \
+        or str(exc)
     name = exc.filename if exc.filename is not None else None
     if name is None:
         return reason

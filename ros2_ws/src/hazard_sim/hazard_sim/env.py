@@ -104,6 +104,7 @@ class HazardRelocationEnv(gym.Env):
             SensorConfig.from_dict(sensors or {})
         self.rewards = rewards if isinstance(rewards, Rewards) else Rewards.from_dict(rewards or {})
         self._max_steps = max_steps
+        self._custom: GridMap | None
 
         if map is not None:
             self._custom = check_playable(map, "map") if isinstance(map, GridMap) \

@@ -93,9 +93,9 @@ def remove_stale_temporaries(folder: str | os.PathLike, only: str | None = None)
     was killed (``only``: just those of that file name). A file counts as stale when the pid in
     its name is not a running process (or, for the older pid-less names, after an hour).
     Returns what was removed; a missing folder is no error."""
-    removed = []
+    removed: list[Path] = []
     try:
-        entries = list(os.scandir(folder))
+        entries = list(os.scandir(os.fspath(folder)))
     except (FileNotFoundError, NotADirectoryError):
         return removed
     now = time.time()

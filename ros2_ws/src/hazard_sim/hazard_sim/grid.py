@@ -65,7 +65,7 @@ class GridMap:
 
     obstacles: np.ndarray
     safe: np.ndarray
-    hazard: np.ndarray | None = None
+    hazard: np.ndarray = None  # type: ignore[assignment]  # None: no hazard cells
     start: tuple[int, int] | None = None
     meta: dict[str, str] = field(default_factory=dict)
 
@@ -164,7 +164,7 @@ class GridMap:
         rows: list[str] = []
         row_lines: list[int] = []
         meta: dict[str, str] = {}
-        width = None
+        width: int | None = None
         for lineno, raw in enumerate(text.splitlines(), start=1):
             line = raw.rstrip()
             if not line.strip():
@@ -194,7 +194,7 @@ class GridMap:
                                      f"is at most {MAX_SIDE} x {MAX_SIDE} cells")
             rows.append(line)
             row_lines.append(lineno)
-        if not rows:
+        if not rows or width is None:
             raise MapFormatError(f"{source}: no map rows (only comments or blank lines)")
         chars = np.frombuffer("".join(rows).encode("ascii"), np.uint8).reshape(len(rows), width)
         starts = np.argwhere(chars == ord("R"))
@@ -245,7 +245,7 @@ class GridMap:
             raise MapFormatError(f"{path}: not a UTF-8 text map file ({exc})") from None
         return cls.from_text(text, source=str(path))
 
-    def with_meta(self, extra: Mapping[str, object]) -> "GridMap":
+    def with_meta(self, extra: Mapping[str, str]) -> "GridMap":
         return GridMap(self.obstacles, self.safe, self.hazard, self.start, {**self.meta, **extra})
 
 

@@ -81,7 +81,7 @@ import math
 import random
 from operator import add
 from dataclasses import asdict, dataclass, field
-from typing import Callable, Hashable
+from typing import Callable, Hashable, Sequence
 
 from hazard_sim.config import check_known
 
@@ -288,7 +288,7 @@ class TabularLearner:
         """Move estimator ``e``'s entry ``(s, a)`` toward ``target`` at every level."""
         nt = self.n_tables
         rows = []
-        parent = self._zero
+        parent: Sequence[float] = self._zero
         for lv in range(len(ks) - 1, -1, -1):  # coarsest first: a new row copies its parent
             tab = self.tables[lv * nt + e]
             row = tab.get(ks[lv])
@@ -412,6 +412,7 @@ class TabularLearner:
         bounded = self._bounded
         coin = double and self.config.update_rule == "random"
         absf = self.abstraction
+        assert absf is not None  # the back-off loop runs only with levels (n_levels > 1)
         last = self.n_levels - 1
         updates = 0
 
@@ -461,7 +462,7 @@ class TabularLearner:
                 target = r + gamma * lookup(est[1 - t], ks2)[b]
             else:
                 target = r + gamma * max(lookup(mine, ks2))
-            parent = zero
+            parent: Sequence[float] = zero
             rows = []
             for lv in range(last, -1, -1):
                 tab = mine[lv]

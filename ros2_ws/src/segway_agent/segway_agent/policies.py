@@ -22,7 +22,7 @@ from hazard_sim.gridgraph import chebyshev_distance_to
 from hazard_sim.world import N_ACTIONS, HazardWorld
 
 from .learners import TabularLearner
-from .planner import action_towards, best_effort_action, plan
+from .planner import Plan, action_towards, best_effort_action, plan
 
 
 class Policy:
@@ -130,7 +130,7 @@ class AStarPolicy(Policy):
         self._path: list[tuple[int, int]] = []
         self._zone_cache: tuple[int, np.ndarray] | None = None
         self.replans = self.fallbacks = 0
-        self.last_plan = None
+        self.last_plan: Plan | None = None
 
     def reset(self, world: HazardWorld | None = None) -> None:
         self._path = []
@@ -163,11 +163,13 @@ class AStarPolicy(Policy):
         safe point, the forecast field (or None) and the current tick."""
         if not self._still_good(codes, agent, arrival, tick):
             zone = self._zone(safe)
-            self.last_plan = plan(codes, agent, safe, goal=goal if self.target == "goal" else None,
-                                  arrival=arrival, t0=tick, margin=self.margin, zone_distance=zone)
+            found = self.last_plan = plan(codes, agent, safe,
+                                          goal=goal if self.target == "goal" else None,
+                                          arrival=arrival, t0=tick, margin=self.margin,
+                                          zone_distance=zone)
             self.replans += 1
-            self._path = self.last_plan.path
-            if not self.last_plan.found:
+            self._path = found.path
+            if not found.found:
                 self.fallbacks += 1
                 return best_effort_action(codes, agent, safe, arrival, zone, self.rng)
             if not self._path:  # already safe

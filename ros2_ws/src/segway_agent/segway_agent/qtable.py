@@ -102,7 +102,7 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
     }
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), np.uint8)
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as bool
     return atomic_write_bytes(path, buf.getvalue())
 
 

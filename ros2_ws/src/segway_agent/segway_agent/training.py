@@ -26,7 +26,7 @@ import numpy as np
 
 from hazard_sim.config import check_known
 from hazard_sim.floods import FloodConfig
-from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, benchmark_map
+from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, BenchmarkMap, benchmark_map
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.scenario import Scenario
 from hazard_sim.sensors import SensorConfig, key_abstraction
@@ -189,7 +189,7 @@ def plot_curve(rows: list[dict], path: Path, title: str) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def make_worlds(cfg: TrainConfig) -> list[tuple[object, HazardWorld]]:
+def make_worlds(cfg: TrainConfig) -> list[tuple[BenchmarkMap, HazardWorld]]:
     fc = cfg.flood_config()
     out = []
     for i in cfg.maps:

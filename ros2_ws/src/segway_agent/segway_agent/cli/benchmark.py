@@ -387,9 +387,9 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
         densities = [d for d in DENSITY_ORDER if any(k[:2] == (size, d) for k in curves)]
         fig, axes = plt.subplots(1, len(densities), figsize=(max(8.0, 5 * len(densities)), 3.6),
                                  dpi=100, sharey=True, squeeze=False)
-        axes = list(axes[0])
+        panels = list(axes[0])
         n_seeds = 1
-        for ax, density in zip(axes, densities):
+        for ax, density in zip(panels, densities):
             for flood in FLOOD_TYPES:
                 cs = curves.get((size, density, flood))
                 if not cs:
@@ -407,11 +407,11 @@ def plot_convergence(out: Path, results: list[dict], method: str = "double-q") -
             ax.set_xlabel("epoch (50 iterations over all maps)")
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
-        axes[0].set_ylabel("historic (training-time) success rate")
+        panels[0].set_ylabel("historic (training-time) success rate")
         from matplotlib.ticker import MaxNLocator
-        for ax in axes:
+        for ax in panels:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        for ax in axes[::-1]:
+        for ax in panels[::-1]:
             if ax.get_lines():
                 ax.legend(loc="lower right", fontsize=8)
                 break

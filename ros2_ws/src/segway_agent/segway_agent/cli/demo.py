@@ -21,6 +21,7 @@ import argparse
 import os
 import sys
 import time
+from typing import Any
 from pathlib import Path
 
 from hazard_sim import render, scenario
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
 
     tty = sys.stdout.isatty()
     every = args.show_every or (1 if tty else 6)
-    state = {"phase": "PERCEPTION", "last": None}
+    state: dict[str, Any] = {"phase": "PERCEPTION", "last": None}
 
     def show(driver, tick: int, final: bool = False) -> None:
         state["driver"] = driver

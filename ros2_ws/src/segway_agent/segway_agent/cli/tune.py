@@ -141,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
 
     sampler = optuna.samplers.TPESampler(seed=args.seed, n_startup_trials=min(8, args.trials))
     study = optuna.create_study(direction="maximize", sampler=sampler)
-    dists = {k: optuna.distributions.FloatDistribution(lo, hi, log=lg) for k, (lo, hi, lg) in space.items()}
+    dists: dict[str, optuna.distributions.BaseDistribution] = {
+        k: optuna.distributions.FloatDistribution(lo, hi, log=lg) for k, (lo, hi, lg) in space.items()}
     for rec in done:  # resume: the finished trials, in order
         study.add_trial(optuna.trial.create_trial(params=rec["params"], distributions=dists,
                                                   value=rec["score"]))
