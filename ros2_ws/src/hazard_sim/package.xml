@@ -21,6 +21,8 @@
   <exec_depend>python3-pil</exec_depend>
   <!-- gymnasium (hazard_sim.env) has no rosdep key: pip install gymnasium -->
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -14,6 +14,7 @@ setup(
     install_requires=["setuptools", "numpy"],
     extras_require={"gym": ["gymnasium>=1.0"], "render": ["pillow"]},
     zip_safe=True,
+    tests_require=["pytest"],  # colcon test runs test/ with pytest (the ament linters)
     maintainer="hazard-relocation maintainers",
     maintainer_email="maintainers@hazard-relocation.dev",
     description="Hazard simulation engine: city grid, floods, sensors, Gymnasium env, ROS 2 nodes",

@@ -18,6 +18,7 @@ setup(
     ],
     install_requires=["setuptools", "numpy"],
     zip_safe=True,
+    tests_require=["pytest"],  # colcon test runs test/ with pytest (the ament linters)
     maintainer="hazard-relocation maintainers",
     maintainer_email="maintainers@hazard-relocation.dev",
     description="A* planner, Double Q-learning, training/evaluation tools and the ROS 2 agent node",

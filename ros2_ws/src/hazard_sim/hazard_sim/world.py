@@ -52,8 +52,6 @@ from .gridgraph import ACTION_NAMES, ACTIONS, N_ACTIONS, bfs_distance, move_tabl
 from .scenario import check
 from .sensors import ObservationStation, SensorConfig, sonar_table
 
-
-
 UNREACHABLE_DISTANCE = 4  # x (w + h): the free-path distance [moves] a cut-off cell reads
 
 

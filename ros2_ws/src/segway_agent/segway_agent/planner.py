@@ -36,7 +36,7 @@ import numpy as np
 from hazard_sim.floods import NEVER
 from hazard_sim.grid import HAZARD, OBSTACLE
 from hazard_sim.gridgraph import (ACTION_OF, N_ACTIONS, chebyshev_distance_to, dilate,
-                                   neighbours, step_cost)
+                                  neighbours, step_cost)
 
 DIAGONAL_COST = 1.0 + 1e-4
 _COST = tuple(step_cost(a, DIAGONAL_COST) for a in range(N_ACTIONS))

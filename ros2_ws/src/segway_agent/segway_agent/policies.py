@@ -27,6 +27,7 @@ from .planner import Plan, action_towards, best_effort_action, plan
 
 class Policy:
     name = "policy"
+
     def reset(self, world: HazardWorld | None = None) -> None:
         pass
 

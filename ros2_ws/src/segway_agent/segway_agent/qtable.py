@@ -368,9 +368,8 @@ def _load(z, path, expect_observation, expect_learner):
     if config.backoff != "none":  # the back-off levels' keys come from the observation
         try:
             obs = meta["observation"]
-            sensors = SensorConfig.from_dict({k: obs[k] for k in ("window", "sonar_range",
-                                                                 "regions", "forecast", "station")
-                                              if k in obs})
+            keys = ("window", "sonar_range", "regions", "forecast", "station")
+            sensors = SensorConfig.from_dict({k: obs[k] for k in keys if k in obs})
             abstraction = key_abstraction(config.backoff, sensors)
         except (TypeError, ValueError, KeyError) as exc:
             raise QTableError(f"{path}: bad observation configuration ({exc})") from None

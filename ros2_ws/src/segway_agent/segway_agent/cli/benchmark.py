@@ -360,8 +360,8 @@ def markdown_table(rows: list[dict], reported: dict, meta: dict) -> str:
         lines += ["", "Training-time (historic) success [%] of the last epoch, exploring and still "
                   "learning on a reward that uses the distance the robot does not observe: not "
                   "the Insurance phase's rate.", "",
-                  "| size | density | flood | " + " | ".join(sorted({r["method"] for r in hist},
-                                                                   key=_method_order)) + " |"]
+                  "| size | density | flood | "
+                  + " | ".join(sorted({r["method"] for r in hist}, key=_method_order)) + " |"]
         hm = sorted({r["method"] for r in hist}, key=_method_order)
         lines.append("| --- | --- | --- | " + " | ".join("---" for _ in hm) + " |")
         for c in cells:

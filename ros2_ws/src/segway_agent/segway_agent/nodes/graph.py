@@ -153,7 +153,7 @@ class Driver(Node):
             codes = self.codes()
             cell = render.default_cell(codes.shape[1], codes.shape[0])
             self.record.frames.append(render.rgb(codes, self.safe, self.agent_cell, None, cell,
-                                                  trail=self.record.path))
+                                                 trail=self.record.path))
         if self.on_tick is not None:
             self.on_tick(self, d["tick"])
 
