@@ -123,7 +123,7 @@ def test_benchmark_on_ray_stops_on_ctrl_c_keeps_finished_tasks_and_resumes(tmp_p
     import subprocess
     import sys
 
-    from test_errors import BENCH, _env, _wait_for
+    from test_errors import BENCH, _env, _wait_for, assert_resumes_one_done
     _ray_or_skip()
     cmd = [sys.executable, "-m", "segway_agent.cli.benchmark", *BENCH, "--backend", "ray",
            "--out", str(tmp_path)]
@@ -138,10 +138,4 @@ def test_benchmark_on_ray_stops_on_ctrl_c_keeps_finished_tasks_and_resumes(tmp_p
     assert sorted(p.name for p in cells.glob("*.json")) == ["32-sparse-A-random.json"]
     m = re.search(r"interrupted: (\d+) of 2 tasks are finished and kept", err)
     assert m and int(m.group(1)) == 1, err
-    again = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=_env(), start_new_session=True)
-    first = again.stdout.readline()
-    os.killpg(again.pid, signal.SIGINT)
-    _, err2 = again.communicate(timeout=120)
-    assert "2 tasks (1 already done)" in first, first + err2
-    assert again.returncode == 130 and "Traceback" not in err2, err2
+    assert_resumes_one_done(cmd)

@@ -268,7 +268,11 @@ def test_benchmark_stops_on_a_signal_keeps_finished_tasks_and_resumes(tmp_path, 
     m = re.search(r"interrupted: (\d+) of 2 tasks are finished and kept", err)
     assert m and int(m.group(1)) == len(kept), err  # it says what is on disk
     assert "re-run the same command to resume" in err
-    # the same command resumes: the finished task is reused
+    assert_resumes_one_done(cmd)
+
+
+def assert_resumes_one_done(cmd):
+    """The same command resumes: its start line reuses the one finished task (then Ctrl-C)."""
     again = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env=_env(), start_new_session=True)
     first = again.stdout.readline()
