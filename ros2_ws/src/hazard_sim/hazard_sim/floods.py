@@ -159,10 +159,7 @@ class FloodConfig:
         big = np.int32(2**30)
         stencil = cache.get("stencil")
         if stencil is None:
-            yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-            d = np.hypot(xx, yy)
-            stencil = cache["stencil"] = np.where(d <= cap + _EPS, np.ceil(d / self.speed - _EPS),
-                                                  big).astype(np.int32)
+            stencil = cache["stencil"] = disc_stencil(cap, self.speed)
             cache["closed"] = ~open_
         t = np.full((h, w), big, np.int32)
         for cx, cy, born in pings:
@@ -187,14 +184,32 @@ class FloodConfig:
             return [(w - 1, h - 1, self.onset + 1)]
         if rng is None:
             raise ValueError("flood type E needs a random generator (rng) for its pings")
+        counts, cells = self.ping_draws(gmap, rng, horizon, cache)
+        births = np.repeat(np.arange(self.onset + 1, self.onset + 1 + len(counts)), counts)
+        return [(int(c % w), int(c // w), int(b)) for c, b in zip(cells.tolist(), births.tolist())]
+
+    def ping_draws(self, gmap: GridMap, rng: np.random.Generator, horizon: int,
+                   cache: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Flood E's random draws: ``counts[k]`` new pings at tick ``onset + 1 + k`` (Poisson,
+        ticks up to ``horizon``), then their centres as flat cell indices ``y * w + x``
+        (uniform over the open cells), in birth order. :meth:`pings` and the compiled kernel
+        both read them."""
         cache = {} if cache is None else cache
         cand = cache.get("candidates")
         if cand is None:
             cand = cache["candidates"] = np.flatnonzero(~(gmap.obstacles | gmap.safe).ravel())
         counts = rng.poisson(self.ping_rate, size=max(0, horizon - self.onset))
-        births = np.repeat(np.arange(self.onset + 1, self.onset + 1 + len(counts)), counts)
-        cells = cand[rng.integers(0, len(cand), size=len(births))]
-        return [(int(c % w), int(c // w), int(b)) for c, b in zip(cells, births)]
+        cells = cand[rng.integers(0, len(cand), size=int(counts.sum()))]
+        return counts, cells
+
+
+def disc_stencil(cap: float, speed: float) -> np.ndarray:
+    """``int32 (2r+1, 2r+1)``, ``r = floor(cap)``: the ticks after its birth at which a bounded
+    Euclidean ping reaches each offset ``(dy, dx)`` from its centre (``2**30``: never)."""
+    r = int(math.floor(cap + _EPS))
+    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+    d = np.hypot(xx, yy)
+    return np.where(d <= cap + _EPS, np.ceil(d / speed - _EPS), 2**30).astype(np.int32)
 
 
 def _edge_distance(edge: str, h: int, w: int) -> np.ndarray:

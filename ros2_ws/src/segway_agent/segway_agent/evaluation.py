@@ -24,7 +24,7 @@ from hazard_sim.generator import benchmark_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import HazardWorld, Status
 
-from .policies import Policy
+from .policies import LearnedPolicy, Policy
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -106,11 +106,21 @@ def pairs_of(bm, split: str, n: int = 100) -> np.ndarray:
     return bm.pairs if split == "standard" else validation_pairs(bm.size, bm.density, bm.index, n)
 
 
+def _on_kernel(policy: Policy, kernel: bool | None) -> bool:
+    """A greedy learned policy runs on the compiled kernel unless ``kernel`` is False (or,
+    for ``None``, ``HAZARD_KERNEL=0`` or no numba)."""
+    if kernel is False or not isinstance(policy, LearnedPolicy) or policy.explore:
+        return False
+    from .training import use_kernel
+    return use_kernel(policy.learner, kernel)
+
+
 def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pairs: int = 100,
-             seed: int = 0, split: str = "standard") -> EvalResult:
+             seed: int = 0, split: str = "standard", kernel: bool | None = None) -> EvalResult:
     """Run ``make()``'s policy on ``pairs`` standard (or validation) pairs of each benchmark
     map in ``maps`` of the scenario's size and density, under its flood, sensors, rewards and
-    step limit."""
+    step limit. A greedy :class:`LearnedPolicy` plays on the compiled kernel (``kernel``: as
+    for :func:`~segway_agent.training.train`), with the same results."""
     fc = scenario.flood_config()
     size, density = scenario.size, scenario.density
     sensors, rewards, max_steps = scenario.sensor_config(), scenario.reward_config(), scenario.steps_limit
@@ -122,6 +132,21 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
         world = HazardWorld(bm.map, fc, sensors, rewards, max_steps)
         policy = make()
         pp = pairs_of(bm, split, max(pairs, 100))
+        if _on_kernel(policy, kernel):
+            from .kernel import evaluate_episodes
+            assert isinstance(policy, LearnedPolicy)
+            js = range(min(pairs, len(pp)))
+            status, tk, broken = evaluate_episodes(
+                policy.learner, world, policy.memory, [(int(pp[j][0]), int(pp[j][1])) for j in js],
+                [episode_rng(seed, size, density, fc.kind, i, j, split) for j in js])
+            policy.repeats_broken += broken
+            for st, t in zip(status.tolist(), tk.tolist()):
+                n += 1
+                outcomes[Status(st).name.lower()] += 1
+                if st == Status.SUCCEEDED:
+                    ok += 1
+                    ticks.append(t)
+            continue
         for j in range(min(pairs, len(pp))):
             sx, sy, gx, gy = (int(v) for v in pp[j])
             world.reset(episode_rng(seed, size, density, fc.kind, i, j, split), start=(sx, sy),

@@ -62,10 +62,63 @@ class QTableError(ValueError):
 
 
 def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: dict | None = None,
-                 training: dict | None = None) -> Path:
-    """Write ``learner`` to ``path`` atomically (a reader never sees half a file)."""
-    states = list(set().union(*(tab.keys() for tab in learner.tables)))
+                 training: dict | None = None, tables=None) -> Path:
+    """Write ``learner`` to ``path`` atomically (a reader never sees half a file).
+
+    ``tables``: the compiled kernel's :class:`~segway_agent.kernel.KernelTables` holding the
+    learner's tables (its counters and RNG state are the learner's); the file is the same as
+    for the learner with those tables as dicts."""
     arrays: dict[str, np.ndarray] = {}
+    if tables is not None:
+        key_kind = "bytes"
+        n_states = _kernel_arrays(tables, learner, arrays)
+    else:
+        key_kind, n_states = _dict_arrays(learner, arrays)
+    meta = {
+        "format": FORMAT, "version": VERSION, "learner": learner.kind,
+        "n_actions": learner.n_actions, "key_kind": key_kind, "n_states": n_states,
+        "config": learner.config.to_dict(),
+        "state": learner.get_state(),
+        "observation": observation or {},
+        "training": training or {},
+    }
+    arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), np.uint8)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as bool
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def _kernel_arrays(kt, learner: TabularLearner, arrays: dict) -> int:
+    """The file's members from kernel tables: states sorted as Python sorts bytes (zero-padded
+    big-endian words, then length), one row per entry (distinct levels have distinct key
+    lengths, so no state is in two levels)."""
+    n, nt, A = kt.n, kt.n_tables, kt.n_actions
+    elen, elev = kt.elen[:n], kt.elev[:n]
+    pairs = set(zip(elev.tolist(), elen.tolist())) if n else set()
+    if len({length for _, length in pairs}) != len(pairs):  # pragma: no cover - not the hazard key
+        raise QTableError("kernel tables whose levels share a key length cannot be saved")
+    words = kt.ekeys[:n].view(">u8")
+    order = np.lexsort((elen,) + tuple(words[:, j] for j in range(words.shape[1] - 1, -1, -1)))
+    lengths = elen[order]
+    if n == 0 or (lengths == lengths[0]).all():
+        arrays["keys"] = np.ascontiguousarray(kt.ekeys[:n][order, :int(lengths[0]) if n else 0])
+    else:
+        mask = np.arange(kt.key_width)[None, :] < elen[order][:, None]
+        arrays["key_data"] = kt.ekeys[:n][order][mask]
+        arrays["key_offsets"] = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    lev = elev[order]
+    for lv in range(learner.n_levels):
+        at = lev == lv
+        for x in range(nt):
+            inx = kt.present[x, :n][order] & at
+            q = np.where(inx[:, None], kt.rows[x, :n][order], learner.config.q_init)
+            arrays[f"q{lv * nt + x}"] = q.reshape(n, A)
+            arrays[f"in{lv * nt + x}"] = inx
+    return n
+
+
+def _dict_arrays(learner: TabularLearner, arrays: dict) -> tuple[str, int]:
+    states = list(set().union(*(tab.keys() for tab in learner.tables)))
     if all(isinstance(s, (bytes, bytearray)) for s in states):
         key_kind = "bytes"
         states.sort()
@@ -92,18 +145,7 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
             vis = learner.visits[t]
             arrays[f"visits{t}"] = np.array([vis.get(s, [0] * learner.n_actions) for s in states],
                                             np.int64).reshape(len(states), learner.n_actions)
-    meta = {
-        "format": FORMAT, "version": VERSION, "learner": learner.kind,
-        "n_actions": learner.n_actions, "key_kind": key_kind, "n_states": len(states),
-        "config": learner.config.to_dict(),
-        "state": learner.get_state(),
-        "observation": observation or {},
-        "training": training or {},
-    }
-    arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), np.uint8)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as bool
-    return atomic_write_bytes(path, buf.getvalue())
+    return key_kind, len(states)
 
 
 def read_meta(path: str | os.PathLike) -> dict:

@@ -19,6 +19,7 @@ import csv
 import io
 import json
 import os
+import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -38,6 +39,7 @@ from .qtable import QTableError, load_learner, observation_meta, save_learner
 # the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
 # SeedSequence entropy word of a training run's (start, safe point) draws, beside the seed
 PAIR_DRAWS = 0x7EA1
+KERNEL_CHUNK = 10  # iterations per kernel call (progress and Ctrl-C between calls)
 DEFAULT_LEARNER = LearnerConfig(alpha=0.2, gamma=0.95, backoff="near",
                                 epsilon=EpsilonSchedule(start=1.0, decay=0.995, floor=0.05))
 
@@ -218,10 +220,29 @@ def run_training_episode(world: HazardWorld, learner: TabularLearner, fast: bool
     return world.status == Status.SUCCEEDED
 
 
+def use_kernel(learner: TabularLearner, kernel: bool | None) -> bool:
+    """Whether training / evaluation runs on the compiled kernel: ``kernel`` True or False, or
+    ``None`` for the default (on when numba is there, ``HAZARD_KERNEL`` does not say 0, and the
+    learner's configuration is one the kernel runs exactly)."""
+    from . import kernel as kmod
+    if kernel is False:
+        return False
+    ok = kmod.numba is not None and kmod.applies(learner)
+    if kernel is True and not ok:
+        raise ValueError("the compiled kernel cannot run this learner (it needs numba, a "
+                         "constant alpha, epsilon decayed per episode); use kernel=False")
+    return ok and (kernel is True or not kmod.disabled_by_env())
+
+
 def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint_every: int = 50,
-          resume: bool = True, progress: bool = True, stop_after: int | None = None) -> TrainResult:
+          resume: bool = True, progress: bool = True, stop_after: int | None = None,
+          kernel: bool | None = None, checkpoint_seconds: float | None = None) -> TrainResult:
     """Train per ``cfg``. With ``out_dir``: checkpoint, resume and write the outputs there.
-    ``stop_after`` ends the run after that many iterations (a simulated interruption)."""
+    ``checkpoint_every``: iterations between checkpoints (0: none before the end);
+    ``checkpoint_seconds``: also checkpoint when that much time passed since the last one.
+    ``stop_after`` ends the run after that many iterations (a simulated interruption).
+    ``kernel``: run the episodes on the compiled kernel (:mod:`.kernel`; ``None``: when it
+    applies, see :func:`use_kernel`); the results are the same either way."""
     out = Path(out_dir) if out_dir is not None else None
     cfg_dict = cfg.to_dict()
     obs_meta = observation_meta(cfg.sensors)
@@ -256,6 +277,10 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
                 raise QTableError(f"{ck}: checkpoint is inconsistent (episodes vs iterations)")
 
     worlds = make_worlds(cfg)
+    session = None
+    if use_kernel(learner, kernel):
+        from .kernel import TrainSession
+        session = TrainSession(learner, [w for _, w in worlds])
 
     def checkpoint(it: int, final: bool = False) -> None:
         if out is None:
@@ -263,7 +288,11 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
         training = {"iteration": it, "successes": "".join("1" if s else "0" for s in successes),
                     "epsilon_by_epoch": eps_by_epoch, "states_by_epoch": states_by_epoch,
                     "rng": rng.bit_generator.state, "config": cfg_dict}
-        save_learner(learner, out / "checkpoint.npz", obs_meta, training)
+        tables = None
+        if session is not None:
+            session.sync_state()
+            tables = session.tables
+        save_learner(learner, out / "checkpoint.npz", obs_meta, training, tables=tables)
         _write_curve(_curve(successes, cfg, eps_by_epoch, states_by_epoch), out / "curve.csv")
 
     bar = None
@@ -273,25 +302,49 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
                    desc=f"{cfg.learner} {cfg.size}x{cfg.size} {cfg.density} {cfg.flood}")
     end = cfg.iterations if stop_after is None else min(cfg.iterations, start_it + stop_after)
     per_epoch = cfg.epoch * len(cfg.maps)
-    for it in range(start_it, end):
-        for bm, world in worlds:
-            sx, sy, gx, gy = (int(v) for v in bm.pairs[rng.integers(len(bm.pairs))])
-            world.reset(rng, start=(sx, sy), goal=(gx, gy))
-            successes.append(run_training_episode(world, learner))
+    last_checkpoint = time.monotonic()
+    it = start_it
+    while it < end:
+        # a chunk of iterations: up to the next epoch end, checkpoint, or KERNEL_CHUNK
+        stop = min(end, (it // cfg.epoch + 1) * cfg.epoch,
+                   (it // checkpoint_every + 1) * checkpoint_every if checkpoint_every else end,
+                   it + (KERNEL_CHUNK if session is not None else 1))
+        if session is None:
+            for bm, world in worlds:
+                sx, sy, gx, gy = (int(v) for v in bm.pairs[rng.integers(len(bm.pairs))])
+                world.reset(rng, start=(sx, sy), goal=(gx, gy))
+                successes.append(run_training_episode(world, learner))
+            epsilon, n_states = learner.epsilon, (lambda: learner.n_states)
+        else:  # the same draws in the same order; the kernel plays the episodes
+            map_ids, starts, draws = [], [], []
+            for _ in range(it, stop):
+                for m, (bm, world) in enumerate(worlds):
+                    sx, sy, gx, gy = (int(v) for v in bm.pairs[rng.integers(len(bm.pairs))])
+                    map_ids.append(m)
+                    starts.append((sx, sy))
+                    draws.append(session.wa.draw(m, rng))
+            successes.extend((session.run(map_ids, starts, draws) == Status.SUCCEEDED).tolist())
+            epsilon, n_states = session.epsilon, (lambda: session.n_states)
+        done_before, it = it, stop
         if len(successes) % per_epoch == 0:
-            eps_by_epoch.append(learner.epsilon)
-            states_by_epoch.append(learner.n_states)
+            eps_by_epoch.append(epsilon)
+            states_by_epoch.append(n_states())
         if bar is not None:
-            bar.update(1)
+            bar.update(it - done_before)
             recent = successes[-per_epoch:]
-            bar.set_postfix(success=f"{sum(recent) / len(recent):.2f}", eps=f"{learner.epsilon:.3f}",
-                            states=learner.n_states, refresh=False)
-        if checkpoint_every and (it + 1) % checkpoint_every == 0 and it + 1 < end:
-            checkpoint(it + 1)
+            bar.set_postfix(success=f"{sum(recent) / len(recent):.2f}", eps=f"{epsilon:.3f}",
+                            states=n_states(), refresh=False)
+        due = (checkpoint_every and it % checkpoint_every == 0) or (
+            checkpoint_seconds is not None and time.monotonic() - last_checkpoint >= checkpoint_seconds)
+        if due and it < end:
+            checkpoint(it)
+            last_checkpoint = time.monotonic()
     if bar is not None:
         bar.close()
     curve = _curve(successes, cfg, eps_by_epoch, states_by_epoch)
     done = len(successes) == cfg.iterations * len(cfg.maps)
+    if session is not None:
+        session.sync()
     if out is not None:
         checkpoint(len(successes) // len(cfg.maps))
         if done:
@@ -300,7 +353,8 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
                        "states": learner.n_states, "updates": learner.updates,
                        "epsilon": learner.epsilon}
             save_learner(learner, out / "qtable.npz", obs_meta,
-                         {"config": cfg_dict, "summary": summary})
+                         {"config": cfg_dict, "summary": summary},
+                         tables=session.tables if session is not None else None)
             atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
             if curve:
                 plot_curve(curve, out / "curve.png",

@@ -1,0 +1,1075 @@
+"""The compiled episode kernel: whole training and evaluation episodes in numba.
+
+This is a fast path, never a second definition. The Python learner (:mod:`.learners`), world
+(:mod:`hazard_sim.world`) and policy (:class:`.policies.LearnedPolicy`) stay the readable
+reference; the kernel runs the same arithmetic on the same random numbers in the same order, so
+a seeded run gives the same Q-tables entry for entry, the same curves and the same results
+(``tests/test_kernel.py`` compares them on every flood type and both learners).
+
+What one kernel call does (:func:`train_episodes`): for each episode of one training iteration
+(one episode per map), the engine step (move rule, flooding by the arrival field, status,
+rewards with the progress / potential terms), the sensors and the observation key (window
+codes, sonar, station vector), its back-off keys (:func:`hazard_sim.sensors.key_abstraction`),
+epsilon-greedy on ``QA + QB`` (or ``Q``), and the Double-Q (or Q) update at every level. The
+random numbers are CPython's: the kernel carries the learner's ``random.Random`` state (MT19937,
+624 words and an index) and draws ``random()`` exactly as CPython does (two 32-bit outputs,
+53 bits). What is drawn with NumPy (the training pairs, flood E's pings) stays in Python, in the
+reference's order; flood E's discs are stamped in the kernel from those pings.
+
+Tables (:class:`KernelTables`): one open-addressing hash (linear probing, FNV-1a of the level
+and the key bytes) over ``(level, key)`` entries; per entry and estimator a row of ``n_actions``
+values and an "in this estimator's table" flag, as the reference's per-level dicts. They grow
+by doubling (load factor at most 1/2), are converted to and from a learner's dicts, and are
+saved in the same Q-table file format (:func:`.qtable.save_learner`).
+
+Switch: ``HAZARD_KERNEL=0`` in the environment (or ``--no-kernel`` on ``train`` /
+``evaluate`` / ``benchmark``) uses the Python loops. The first call compiles the kernel
+(tens of seconds) and caches the machine code on disk (numba's ``cache=True``: ``__pycache__``
+beside this file, or ``NUMBA_CACHE_DIR``); :func:`warm_up` reports which happened.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+
+try:  # numba is a dependency (requirements.txt); the Python path still works without it
+    import numba
+    from numba import njit
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
+
+    def njit(*args, **kwargs):
+        return (lambda f: f) if not args or not callable(args[0]) else args[0]
+
+from hazard_sim.floods import NEVER, disc_stencil
+from hazard_sim.grid import HAZARD as HAZARD_CODE
+from hazard_sim.sensors import ObservationStation
+from hazard_sim.world import ACTIONS
+
+_U32 = 0xFFFFFFFF
+_EMPTY = -1
+# what a back-off level's key is (hazard_sim.sensors.key_abstraction)
+LEVEL_NEAR, LEVEL_LAYOUT = 1, 2
+_LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
+                "layout+near": (LEVEL_LAYOUT, LEVEL_NEAR)}
+# status codes (hazard_sim.world.Status)
+RUNNING, SUCCEEDED, FAILED, TIMED_OUT = 0, 1, 2, 3
+
+
+def disabled_by_env() -> bool:
+    return os.environ.get("HAZARD_KERNEL", "1").strip().lower() in ("0", "false", "no", "off")
+
+
+def available() -> bool:
+    """True when numba imports and ``HAZARD_KERNEL`` does not switch the kernel off."""
+    return numba is not None and not disabled_by_env()
+
+
+def applies(learner) -> bool:
+    """Whether the kernel runs this learner's training exactly as the reference does: the
+    reference's fused loop conditions (constant alpha, epsilon decayed per episode, no
+    per-state action sets) and bytes keys."""
+    c = learner.config
+    return (c.alpha_visits == 0.0 and c.epsilon.decay_every == "episode"
+            and learner.action_count is None and learner.n_tables in (1, 2))
+
+
+# --- CPython's random.Random (MT19937) --------------------------------------------------------
+def mt_state(rng) -> np.ndarray:
+    """``int64 (625,)``: a ``random.Random``'s 624 state words and its index."""
+    version, internal, _ = rng.getstate()
+    if version != 3 or len(internal) != 625:  # pragma: no cover - CPython's format since 2.4
+        raise ValueError("unexpected random.Random state format")
+    return np.array(internal, np.int64)
+
+
+def set_mt_state(rng, mt: np.ndarray) -> None:
+    """Put the kernel's MT19937 state back into ``rng`` (its Gaussian cache: none)."""
+    rng.setstate((3, tuple(int(v) for v in mt), None))
+
+
+@njit(cache=True)
+def _mt_twist(mt):
+    """CPython's genrand_uint32 refill (``_randommodule.c``), without modulo in the loops."""
+    for kk in range(227):
+        y = (mt[kk] & 0x80000000) | (mt[kk + 1] & 0x7FFFFFFF)
+        mt[kk] = mt[kk + 397] ^ (y >> 1) ^ (0x9908B0DF if y & 1 else 0)
+    for kk in range(227, 623):
+        y = (mt[kk] & 0x80000000) | (mt[kk + 1] & 0x7FFFFFFF)
+        mt[kk] = mt[kk - 227] ^ (y >> 1) ^ (0x9908B0DF if y & 1 else 0)
+    y = (mt[623] & 0x80000000) | (mt[0] & 0x7FFFFFFF)
+    mt[623] = mt[396] ^ (y >> 1) ^ (0x9908B0DF if y & 1 else 0)
+
+
+@njit(cache=True)
+def _mt_u32(mt):
+    i = mt[624]
+    if i >= 624:
+        _mt_twist(mt)
+        i = 0
+    y = mt[i]
+    mt[624] = i + 1
+    y ^= y >> 11
+    y ^= (y << 7) & 0x9D2C5680
+    y ^= (y << 15) & 0xEFC60000
+    y ^= y >> 18
+    return y & 0xFFFFFFFF
+
+
+@njit(cache=True)
+def _rand(mt):
+    """CPython's ``random()``: ``(a * 2**26 + b) / 2**53`` from two 32-bit outputs."""
+    a = _mt_u32(mt) >> 5
+    b = _mt_u32(mt) >> 6
+    return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def _rand_n(mt, n):
+    for _ in range(n):
+        _rand(mt)
+
+
+# --- the hash table ---------------------------------------------------------------------------
+@njit(cache=True)
+def _hash(level, words, nw):
+    """Of ``(level, key)``, the key as ``nw`` 64-bit words (zero-padded): a multiply-xor
+    per word and a final avalanche (splitmix64's), so the low bits the index uses mix all."""
+    h = np.uint64(0x9E3779B97F4A7C15) ^ np.uint64(level)
+    p = np.uint64(0xFF51AFD7ED558CCD)
+    for j in range(nw):
+        h = (h ^ words[j]) * p
+        h ^= h >> np.uint64(29)
+    h ^= h >> np.uint64(33)
+    h *= np.uint64(0xC4CEB9FE1A85EC53)
+    h ^= h >> np.uint64(33)
+    return h
+
+
+@njit(cache=True)
+def _find(index, ekw, elen, elev, level, words, nw, length):
+    """Entry id of ``(level, key)``, or ``-(slot + 2)`` for the free slot it would take."""
+    mask = index.shape[0] - 1
+    s = np.int64(_hash(level, words, nw) & np.uint64(mask))
+    while True:
+        e = index[s]
+        if e == _EMPTY:
+            return -(s + 2)
+        if elev[e] == level and elen[e] == length:
+            same = True
+            for j in range(nw):
+                if ekw[e, j] != words[j]:
+                    same = False
+                    break
+            if same:
+                return e
+        s = (s + 1) & mask
+
+
+@njit(cache=True)
+def _insert(index, ekw, elen, elev, counts, level, words, nw, length, found):
+    """Add the entry whose free slot :func:`_find` returned as ``found``; its id."""
+    e = counts[0]
+    counts[0] = e + 1
+    index[-(found + 2)] = e
+    for j in range(nw):
+        ekw[e, j] = words[j]
+    elen[e] = length
+    elev[e] = level
+    return e
+
+
+@njit(cache=True)
+def _reindex(index, elen, elev, ekeys, n):
+    ekw = ekeys.view(np.uint64)
+    index[:] = _EMPTY
+    mask = index.shape[0] - 1
+    for e in range(n):
+        s = np.int64(_hash(elev[e], ekw[e], (elen[e] + 7) // 8) & np.uint64(mask))
+        while index[s] != _EMPTY:
+            s = (s + 1) & mask
+        index[s] = e
+
+
+class KernelTables:
+    """The learner's (back-off) tables as arrays: entries ``(level, key)`` in one hash.
+
+    ``rows[X, e]``: estimator ``X``'s values at entry ``e``; ``present[X, e]``: whether entry
+    ``e`` is in ``X``'s table at its level (the reference's ``key in tables[level * nt + X]``).
+    """
+
+    def __init__(self, n_tables: int, n_actions: int, key_width: int, q_init: float,
+                 capacity: int = 1 << 12):
+        cap = 1 << max(4, int(math.ceil(math.log2(max(2, capacity)))))
+        self.n_tables, self.n_actions, self.key_width = n_tables, n_actions, key_width
+        self.q_init = float(q_init)
+        self.index = np.full(2 * cap, _EMPTY, np.int64)
+        self.ekeys = np.zeros((cap, key_width), np.uint8)
+        self.elen = np.zeros(cap, np.int64)
+        self.elev = np.zeros(cap, np.int64)
+        self.rows = np.full((n_tables, cap, n_actions), self.q_init, np.float64)
+        self.present = np.zeros((n_tables, cap), np.bool_)
+        self.counts = np.zeros(1, np.int64)  # entries in use
+
+    @property
+    def n(self) -> int:
+        return int(self.counts[0])
+
+    @property
+    def capacity(self) -> int:
+        return self.ekeys.shape[0]
+
+    def reserve(self, extra: int) -> None:
+        """Make room for ``extra`` more entries (doubling, load factor <= 1/2)."""
+        need = self.n + int(extra)
+        if need <= self.capacity:
+            return
+        cap = self.capacity
+        while cap < need:
+            cap *= 2
+        n = self.n
+
+        ek = np.zeros((cap, self.key_width), np.uint8)
+        ek[:n] = self.ekeys[:n]
+        self.ekeys = ek
+        for name in ("elen", "elev"):
+            b = np.zeros(cap, np.int64)
+            b[:n] = getattr(self, name)[:n]
+            setattr(self, name, b)
+        rows = np.full((self.n_tables, cap, self.n_actions), self.q_init, np.float64)
+        rows[:, :n] = self.rows[:, :n]
+        self.rows = rows
+        pres = np.zeros((self.n_tables, cap), np.bool_)
+        pres[:, :n] = self.present[:, :n]
+        self.present = pres
+        self.index = np.full(2 * cap, _EMPTY, np.int64)
+        _reindex(self.index, self.elen, self.elev, self.ekeys, n)
+
+    # --- to and from the reference learner's dicts -------------------------------------------
+    @classmethod
+    def from_learner(cls, learner, key_width: int) -> "KernelTables":
+        nt, nl = learner.n_tables, learner.n_levels
+        per_level = []
+        for lv in range(nl):
+            keys: dict = {}
+            for x in range(nt):
+                for k in learner.tables[lv * nt + x]:
+                    keys.setdefault(k, None)
+            per_level.append(list(keys))
+        total = sum(len(k) for k in per_level)
+        kt = cls(nt, learner.n_actions, key_width, learner.config.q_init, capacity=total + 64)
+        e = 0
+        for lv, keys in enumerate(per_level):
+            for k in keys:
+                if not isinstance(k, (bytes, bytearray)) or len(k) > key_width:
+                    raise ValueError("the kernel needs bytes states of the hazard world's key")
+                kt.ekeys[e, :len(k)] = np.frombuffer(k, np.uint8)
+                kt.elen[e], kt.elev[e] = len(k), lv
+                for x in range(nt):
+                    row = learner.tables[lv * nt + x].get(k)
+                    if row is not None:
+                        kt.rows[x, e] = row
+                        kt.present[x, e] = True
+                e += 1
+        kt.counts[0] = total
+        _reindex(kt.index, kt.elen, kt.elev, kt.ekeys, total)
+        return kt
+
+    def to_learner(self, learner) -> None:
+        """Replace the learner's dicts by these tables' contents (entries in insertion order)."""
+        nt, n = self.n_tables, self.n
+        tables: list[dict] = [{} for _ in range(nt * learner.n_levels)]
+        ekeys, elen, elev = self.ekeys, self.elen.tolist(), self.elev.tolist()
+        rows = [self.rows[x, :n].tolist() for x in range(nt)]
+        present = [self.present[x, :n].tolist() for x in range(nt)]
+        raw = ekeys[:n].tobytes()
+        w = self.key_width
+        for e in range(n):
+            k = raw[e * w:e * w + elen[e]]
+            lv = elev[e]
+            for x in range(nt):
+                if present[x][e]:
+                    tables[lv * nt + x][k] = rows[x][e]
+        learner.tables = tables
+        learner.visits = [{} for _ in range(nt * learner.n_levels)]
+
+
+# --- the world, as arrays ---------------------------------------------------------------------
+class WorldArrays:
+    """What the kernel needs of one cell's worlds (same size, sensors and flood), stacked per
+    map: padded cell codes, the move table, the safe mask, sonar, the distance field of the
+    reward terms, and per map the arrival field (flood types A-D: fixed) or its base (E: the
+    map's initial hazard, pings stamped per episode)."""
+
+    def __init__(self, worlds):
+        w0 = worlds[0]
+        self.worlds = worlds
+        h, w = w0.map.shape
+        self.h, self.w = h, w
+        self.pad, self.W = w0._pad, w0._W
+        self.n, self.half = w0._n, w0._half
+        self.max_steps = w0.max_steps
+        sc = w0.sensors
+        self.station = bool(sc.station)
+        self.k, self.forecast = w0.station.k, w0.station.forecast
+        self.key_len = sc.key_size
+        P = w0._static_code.size
+        m = len(worlds)
+        self.static = np.stack([wd._static_code.ravel() for wd in worlds]).astype(np.uint8)
+        self.allowed = np.stack([np.frombuffer(bytes(wd._allowed), np.uint8) for wd in worlds])
+        self.safe = np.stack([np.frombuffer(bytes(wd._safe), np.uint8) for wd in worlds])
+        self.sonar = np.stack([wd._sonar.reshape(-1) for wd in worlds]).astype(np.uint8)
+        rw = w0.rewards
+        self.shaping = w0._zone_dist is not None
+        self.zone = (np.stack([np.asarray(wd._zone_dist, np.float64) for wd in worlds])
+                     if self.shaping else np.zeros((m, 1), np.float64))
+        self.rewards = np.array([rw.success, rw.failure, rw.step, rw.blocked, rw.timeout,
+                                 rw.progress, rw.potential, rw.potential_gamma], np.float64)
+        # region of every padded cell (-1: padding or an empty region)
+        reg = np.full(w0._static_code.shape, -1, np.int64)
+        p = self.pad
+        for r, (r0, r1) in enumerate(w0.station._rows):
+            for c, (c0, c1) in enumerate(w0.station._cols):
+                reg[p + r0:p + r1, p + c0:p + c1] = r * self.k + c
+        self.region = reg.ravel()
+        fc = w0.flood
+        self.kind = fc.kind
+        cap = fc.radius_cap(w0.map)
+        self.stamp = fc.kind == "E" and fc.spread == "euclidean" and math.isfinite(cap)
+        self.fields = np.full((m, P), NEVER, np.int32)
+        self.first = np.full((m, self.k * self.k), NEVER, np.int64)
+        self.fresh = fc.kind == "E" and not self.stamp  # a field per episode, from Python
+        for i, wd in enumerate(worlds):
+            if self.stamp:  # the base field: the initial hazard; pings stamped per episode
+                base = np.full(wd.map.shape, NEVER, np.int32)
+                base[wd.map.hazard] = 0
+                self.fields[i] = self._padded(base)
+                stn = ObservationStation(wd.map.shape, sc.regions, sc.forecast)
+                stn.prepare(base)
+                self.first[i] = stn.first_arrival
+            elif fc.kind != "E":  # A-D draw nothing: one field per map, as the world caches it
+                field = fc.arrival(wd.map, None, horizon=wd.max_steps, cache=wd._flood_cache)
+                self.fields[i] = self._padded(field)
+                stn = ObservationStation(wd.map.shape, sc.regions, sc.forecast)
+                stn.prepare(field)
+                self.first[i] = stn.first_arrival
+        if self.stamp:
+            self.stencil = disc_stencil(cap, fc.speed)
+            self.closed = np.stack([self._padded((wd.map.obstacles | wd.map.safe).astype(np.int32),
+                                                 fill=1).astype(np.uint8) for wd in worlds])
+        else:
+            self.stencil = np.zeros((1, 1), np.int32)
+            self.closed = np.zeros((m, 1), np.uint8)
+        dx = np.array([d[0] for d in ACTIONS], np.int64)
+        dy = np.array([d[1] for d in ACTIONS], np.int64)
+        self.moves = (dy * self.W + dx, dx, dy)
+        self.geom = np.array([self.w, self.W, self.pad, self.n, self.half, int(self.station),
+                              self.k * self.k, self.forecast, self.max_steps, len(ACTIONS),
+                              int(self.fresh), fc.onset], np.int64)
+
+    def _padded(self, field, fill=NEVER):
+        p = self.pad
+        out = np.full((self.h + 2 * p, self.W), fill, np.int32)
+        out[p:p + self.h, p:p + self.w] = field
+        return out.ravel()
+
+    def draw(self, m: int, rng):
+        """The random part of map ``m``'s next episode, drawn from ``rng`` exactly as
+        ``HazardWorld.reset(rng, ...)`` draws it: flood E's ``(counts, cells)``
+        (:meth:`~hazard_sim.floods.FloodConfig.ping_draws`), or for E's geodesic or unbounded
+        pings the whole padded field; ``None`` for A-D, which draw nothing."""
+        if self.kind != "E":
+            return None
+        wd = self.worlds[m]
+        if self.stamp:
+            return wd.flood.ping_draws(wd.map, rng, wd.max_steps, wd._flood_cache)
+        return self._padded(wd.flood.arrival(wd.map, rng, horizon=wd.max_steps,
+                                             cache=wd._flood_cache))
+
+    def pack(self, map_ids, draws):
+        """``(counts, cells, offsets, fields, field_of)`` for episodes on maps ``map_ids``
+        with the :meth:`draw` results ``draws``: episode ``i``'s pings are
+        ``counts[offsets[i, 0]:offsets[i + 1, 0]]`` and ``cells[offsets[i, 1]:...]``; it reads
+        arrival field ``fields[field_of[i]]``."""
+        map_of = np.asarray(map_ids, np.int64)
+        n = len(map_of)
+        offs = np.zeros((n + 1, 2), np.int64)
+        none = np.zeros(0, np.int64)
+        if self.stamp:
+            np.cumsum([len(d[0]) for d in draws], out=offs[1:, 0])
+            np.cumsum([len(d[1]) for d in draws], out=offs[1:, 1])
+            counts = np.concatenate([d[0] for d in draws]).astype(np.int64) if n else none
+            cells = np.concatenate([d[1] for d in draws]).astype(np.int64) if n else none
+            return counts, cells, offs, self.fields, map_of
+        if self.fresh:
+            return none, none, offs, np.stack(draws), np.arange(n, dtype=np.int64)
+        return none, none, offs, self.fields, map_of
+
+    def world_args(self):
+        return (self.static, self.allowed, self.safe, self.sonar, self.zone, self.rewards,
+                self.shaping, self.fields, self.first, self.region, self.stencil, self.closed,
+                self.stamp, *self.moves, self.geom)
+
+
+def level_kinds(backoff: str) -> np.ndarray:
+    return np.array(_LEVEL_KINDS[backoff], np.int64)
+
+
+# --- the episode ------------------------------------------------------------------------------
+@njit(cache=True)
+def _stamp_until(limit, sp, counts, cells, onset, stencil, closed_row, w, W, pad, field, region,
+                 first):
+    """Stamp flood E's pings born at ticks <= ``limit`` that are not stamped yet (``sp`` =
+    [next tick index, its end, next cell, cells end]) into ``field``, keeping ``first`` (the
+    station's per-region first arrival) up to date. A ping born at ``b`` only sets arrivals
+    >= ``b``, so the field is exact for every test ``arrival <= t`` with ``t <= limit``."""
+    r = (stencil.shape[0] - 1) // 2
+    big = 1 << 30
+    h = field.shape[0] // W - 2 * pad
+    k, kend, q = sp[0], sp[1], sp[2]
+    while k < kend and onset + 1 + (k - sp[4]) <= limit:
+        born = onset + 1 + (k - sp[4])
+        for _ in range(counts[k]):
+            cell = cells[q]
+            q += 1
+            cx, cy = cell % w, cell // w
+            for dy in range(max(-r, -cy), min(r, h - 1 - cy) + 1):  # the disc's box, clipped
+                row = (cy + dy + pad) * W + cx + pad
+                for dx in range(max(-r, -cx), min(r, w - 1 - cx) + 1):
+                    s = stencil[dy + r, dx + r]
+                    if s >= big:
+                        continue
+                    idx = row + dx
+                    if closed_row[idx]:
+                        continue
+                    v = s + born
+                    if v < field[idx]:
+                        field[idx] = v
+                        g = region[idx]
+                        if g >= 0 and v < first[g]:
+                            first[g] = v
+        k += 1
+    sp[0], sp[2] = k, q
+
+
+@njit(cache=True)
+def _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk, scratch,
+                   first, sp, geom):
+    """The episode's arrival field (a fixed row, or map ``m``'s base row to stamp into) and
+    its station first arrivals; ``sp``: the stamping cursor of :func:`_stamp_until`."""
+    first[:kk] = first_fixed[m, :kk]
+    if not stamp:
+        field = fields[field_of[ep]]
+        if geom[10] != 0 and geom[5] != 0:  # a fresh field per episode: its first arrivals
+            _first_arrivals(field, region, first)
+        return field
+    scratch[:] = fields[field_of[ep]]
+    sp[0], sp[1] = offs[ep, 0], offs[ep + 1, 0]
+    sp[2], sp[3] = offs[ep, 1], offs[ep + 1, 1]
+    sp[4] = offs[ep, 0]
+    return scratch
+
+
+@njit(cache=True)
+def _first_arrivals(field, region, out):
+    out[:] = NEVER
+    for i in range(field.shape[0]):
+        g = region[i]
+        if g >= 0 and field[i] < out[g]:
+            out[g] = field[i]
+
+
+@njit(cache=True)
+def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, use_station, kk,
+              forecast, wet):
+    """The observation key (``HazardWorld.key``) into ``buf``; its length. A cell reads hazard
+    (2) once its arrival tick has come (water only enters free cells, code 0, so the code is
+    ``static | 2``). Bit ``r`` of ``wet[0]`` / bit ``c`` of ``wet[1]``: whether window row ``r``
+    / column ``c`` holds hazard (for the back-off keys' water directions)."""
+    r0 = i - half * W - half
+    L = 0
+    rows = np.uint64(0)
+    cols = np.uint64(0)
+    for r in range(n):
+        base = r0 + r * W
+        for c in range(n):
+            j = base + c
+            if field[j] <= tick:
+                buf[L] = static[j] | HAZARD_CODE
+                rows |= np.uint64(1) << np.uint64(r)
+                cols |= np.uint64(1) << np.uint64(c)
+            else:
+                v = static[j]
+                buf[L] = v
+                if v == HAZARD_CODE:  # pragma: no cover - hazard cells arrive at tick 0
+                    rows |= np.uint64(1) << np.uint64(r)
+                    cols |= np.uint64(1) << np.uint64(c)
+            L += 1
+    wet[0] = rows
+    wet[1] = cols
+    s = (y * w + x) * 4
+    for d in range(4):
+        buf[L] = sonar[s + d]
+        L += 1
+    if use_station:
+        for g in range(kk):
+            fa = first[g]
+            buf[L] = (1 if fa <= tick else 0) + (1 if fa <= tick + forecast else 0)
+            L += 1
+    return L
+
+
+@njit(cache=True)
+def _level_key(kind, src, n, out, wet):
+    """Back-off key of kind ``kind`` (near / layout) of the window ``src[:n*n]`` into ``out``
+    (:func:`hazard_sim.sensors.key_abstraction`)."""
+    c = n // 2
+    L = 0
+    if kind == LEVEL_LAYOUT:
+        for j in range(n * n):
+            v = src[j]
+            out[L] = 0 if v == HAZARD_CODE else v
+            L += 1
+    for r in range(max(0, c - 1), min(n, c + 2)):
+        for col in range(max(0, c - 1), min(n, c + 2)):
+            out[L] = src[r * n + col]
+            L += 1
+    below = (np.uint64(1) << np.uint64(c)) - np.uint64(1)  # rows / columns 0 .. c-1
+    north = 1 if wet[0] & below else 0
+    west = 1 if wet[1] & below else 0
+    south = 1 if wet[0] >> np.uint64(c + 1) else 0
+    east = 1 if wet[1] >> np.uint64(c + 1) else 0
+    out[L] = north | (east << 1) | (south << 2) | (west << 3)
+    return L + 1
+
+
+@njit(cache=True)
+def _levels(kinds, kbuf, klen, n, wet):
+    """Fill the back-off keys (rows 1..) from the exact key in row 0."""
+    for lv in range(1, kinds.shape[0] + 1):
+        klen[lv] = _level_key(kinds[lv - 1], kbuf[0], n, kbuf[lv], wet)
+
+
+@njit(cache=True)
+def _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids):
+    for lv in range(nl):
+        ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], (klen[lv] + 7) // 8, klen[lv])
+
+
+@njit(cache=True)
+def _row_of(rows, present, x, ids, nl):
+    """Estimator ``x``'s row: the finest level whose entry is in ``x``'s table; -1 if none."""
+    for lv in range(nl):
+        e = ids[lv]
+        if e >= 0 and present[x, e]:
+            return e
+    return -1
+
+
+@njit(cache=True)
+def _value(rows, x, e, a, q_init):
+    return q_init if e < 0 else rows[x, e, a]
+
+
+@njit(cache=True)
+def _argmax(q, nA, mt):
+    """Index of the largest ``q[:nA]``, ties at random (``best[int(random() * len(best))]``)."""
+    m = q[0]
+    for a in range(1, nA):
+        if q[a] > m:
+            m = q[a]
+    cnt = 0
+    first = -1
+    for a in range(nA):
+        if q[a] == m:
+            if cnt == 0:
+                first = a
+            cnt += 1
+    if cnt == 1:
+        return first
+    pick = int(_rand(mt) * cnt)
+    for a in range(nA):
+        if q[a] == m:
+            if pick == 0:
+                return a
+            pick -= 1
+    return first  # pragma: no cover
+
+
+@njit(cache=True)
+def _values(rows, present, nt, ids, nl, q_init, nA, q):
+    """The policy's values (Double-Q: ``QA + QB``) into ``q``."""
+    e0 = _row_of(rows, present, 0, ids, nl)
+    if nt == 2:
+        e1 = _row_of(rows, present, 1, ids, nl)
+        for a in range(nA):
+            q[a] = _value(rows, 0, e0, a, q_init) + _value(rows, 1, e1, a, q_init)
+    else:
+        for a in range(nA):
+            q[a] = _value(rows, 0, e0, a, q_init)
+
+
+@njit(cache=True)
+def _step(static, allowed, safe, field, zone, rw, shaping, moves_d, moves_dx, moves_dy, st, a,
+          max_steps):
+    """``HazardWorld.step``: move, advance a tick, reward. ``st`` = [i, x, y, tick, status,
+    blocked]. Returns the reward."""
+    i0 = st[0]
+    i = i0
+    tick = st[3]
+    if allowed[i * 8 + a] == 0:
+        st[5] = 1
+    else:
+        st[5] = 0
+        i = i + moves_d[a]
+        st[0] = i
+        st[1] += moves_dx[a]
+        st[2] += moves_dy[a]
+    status = RUNNING
+    if safe[i]:
+        status = SUCCEEDED
+    elif field[i] <= tick or static[i] == HAZARD_CODE:
+        status = FAILED
+    tick += 1
+    st[3] = tick
+    if status == RUNNING:
+        if field[i] <= tick:
+            status = FAILED
+        elif tick >= max_steps:
+            status = TIMED_OUT
+    st[4] = status
+    sh = 0.0
+    if shaping:
+        d0 = zone[i0]
+        d1 = zone[i]
+        sh = rw[5] * (d0 - d1)
+        if rw[6] != 0.0:
+            end = status == SUCCEEDED or status == FAILED
+            sh += rw[6] * (d0 - (0.0 if end else rw[7] * d1))
+    if status == SUCCEEDED:
+        return rw[0] + sh
+    if status == FAILED:
+        return rw[1] + sh
+    r = rw[2] + rw[3] if st[5] else rw[2]
+    if status == TIMED_OUT:
+        r = r + rw[4]
+    return r + sh
+
+
+@njit(cache=True)
+def _train_episodes(
+        # world (stacked per map)
+        static, allowed, safe, sonar, zone, rw, shaping, fields, first_fixed, region, stencil,
+        closed, stamp, moves_d, moves_dx, moves_dy, geom,
+        # episodes
+        map_of, field_of, starts, pcounts, pcells, offs,
+        # tables
+        index, ekeys, elen, elev, rows, present, counts,
+        # learner
+        kinds, nt, lcfg, lstate, mt,
+        # out
+        ep_start, out_status):
+    """One call = the episodes of one training iteration; see the module docstring.
+
+    geom = [w, W, pad, n, half, use_station, k*k, forecast, max_steps, nA, stamp_fields].
+    lcfg = [alpha, gamma, q_init, bounded, coin, eps_decay, eps_floor].
+    lstate = [epsilon, decays, episodes, updates, next_table] (float64; updated in place).
+    Plays episodes ``ep_start ..``; returns the index of the first one not played, early when
+    the tables might fill during the next (the caller grows them and calls again).
+    """
+    w, W, pad, n, half = geom[0], geom[1], geom[2], geom[3], geom[4]
+    use_station, kk, forecast, max_steps, nA = geom[5] != 0, geom[6], geom[7], geom[8], geom[9]
+    alpha, gamma, q_init = lcfg[0], lcfg[1], lcfg[2]
+    bounded, coin = lcfg[3] != 0.0, lcfg[4] != 0.0
+    nl = kinds.shape[0] + 1
+    kw = ekeys.shape[1]
+    kbuf = np.zeros((nl, kw), np.uint8)
+    kbuf2 = np.zeros((nl, kw), np.uint8)
+    kw64, kw642, ekw = kbuf.view(np.uint64), kbuf2.view(np.uint64), ekeys.view(np.uint64)
+    klen = np.zeros(nl, np.int64)
+    klen2 = np.zeros(nl, np.int64)
+    ids = np.zeros(nl, np.int64)
+    ids2 = np.zeros(nl, np.int64)
+    q = np.zeros(nA, np.float64)
+    first = np.zeros(max(kk, 1), np.int64)
+    scratch = np.zeros(fields.shape[1], np.int32)
+    st = np.zeros(6, np.int64)
+    wet = np.zeros(2, np.uint64)
+    sp = np.zeros(5, np.int64)
+    onset = geom[11]
+    look = forecast if use_station else 0  # the station reads arrivals up to tick + forecast
+    eps = lstate[0]
+    next_table = int(lstate[4])
+    for ep in range(ep_start, map_of.shape[0]):
+        if counts[0] + max_steps * nl > ekeys.shape[0]:
+            return ep
+        updates = 0
+        m = map_of[ep]
+        field = _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk,
+                               scratch, first, sp, geom)
+        if stamp:
+            _stamp_until(1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w, W, pad,
+                         field, region, first)
+        x, y = starts[ep, 0], starts[ep, 1]
+        st[0] = (y + pad) * W + x + pad
+        st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
+        sta, allo, saf, zon, son = static[m], allowed[m], safe[m], zone[m], sonar[m]
+        klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
+                            use_station, kk, forecast, wet)
+        _levels(kinds, kbuf, klen, n, wet)
+        _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids)
+        while True:
+            # act: epsilon-greedy on QA + QB (or Q), ties at random
+            if _rand(mt) < eps:
+                a = int(_rand(mt) * nA)
+            else:
+                _values(rows, present, nt, ids, nl, q_init, nA, q)
+                a = _argmax(q, nA, mt)
+            r = _step(sta, allo, saf, field, zon, rw, shaping, moves_d, moves_dx, moves_dy, st, a,
+                      max_steps)
+            if stamp:
+                _stamp_until(st[3] + 1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w,
+                             W, pad, field, region, first)
+            status = st[4]
+            term = status == SUCCEEDED or status == FAILED
+            trunc = status == TIMED_OUT
+            klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
+                                 W, n, half, use_station, kk, forecast, wet)
+            _levels(kinds, kbuf2, klen2, n, wet)
+            _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2)
+            # update
+            if nt == 2:
+                if coin:
+                    t = 0 if _rand(mt) < 0.5 else 1
+                else:
+                    t = next_table
+                    next_table = 1 - t
+            else:
+                t = 0
+            if term:
+                target = r
+            elif nt == 2:
+                eu = _row_of(rows, present, t, ids2, nl)
+                for b in range(nA):
+                    q[b] = _value(rows, t, eu, b, q_init)
+                bb = _argmax(q, nA, mt)
+                eo = _row_of(rows, present, 1 - t, ids2, nl)
+                target = r + gamma * _value(rows, 1 - t, eo, bb, q_init)
+            else:
+                eu = _row_of(rows, present, 0, ids2, nl)
+                mx = _value(rows, 0, eu, 0, q_init)
+                for b in range(1, nA):
+                    v = _value(rows, 0, eu, b, q_init)
+                    if v > mx:
+                        mx = v
+                target = r + gamma * mx
+            # rows of estimator t at s, coarsest first: a new row copies its parent's
+            parent = -1
+            for lv in range(nl - 1, -1, -1):
+                e = ids[lv]
+                if e < 0:
+                    nw = (klen[lv] + 7) // 8
+                    e = _find(index, ekw, elen, elev, lv, kw64[lv], nw, klen[lv])
+                    if e < 0:
+                        e = _insert(index, ekw, elen, elev, counts, lv, kw64[lv], nw, klen[lv], e)
+                    ids[lv] = e
+                if not present[t, e]:
+                    present[t, e] = True
+                    for b in range(nA):
+                        rows[t, e, b] = q_init if parent < 0 else rows[t, parent, b]
+                parent = e
+            for lv in range(nl):
+                e = ids[lv]
+                qsa = rows[t, e, a]
+                d = alpha * (target - qsa)
+                if bounded:
+                    d *= 1.0 - qsa
+                rows[t, e, a] = qsa + d
+            updates += 1
+            if term or trunc:
+                break
+            # s2 becomes s: swap the buffers; re-find the levels s2 did not have (the update
+            # may just have added them)
+            kbuf, kbuf2 = kbuf2, kbuf
+            kw64, kw642 = kw642, kw64
+            klen, klen2 = klen2, klen
+            ids, ids2 = ids2, ids
+            for lv in range(nl):
+                if ids[lv] < 0:
+                    ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], (klen[lv] + 7) // 8,
+                                    klen[lv])
+        out_status[ep] = st[4]
+        # end_episode: count, decay epsilon
+        lstate[2] += 1
+        lstate[1] += 1
+        eps2 = eps * lcfg[5]
+        eps = lcfg[6] if lcfg[6] >= eps2 else eps2
+        lstate[0] = eps
+        lstate[3] += updates
+        lstate[4] = next_table
+    return map_of.shape[0]
+
+
+@njit(cache=True)
+def _eval_episodes(
+        static, allowed, safe, sonar, zone, rw, shaping, fields, first_fixed, region, stencil,
+        closed, stamp, moves_d, moves_dx, moves_dy, geom,
+        map_of, field_of, starts, pcounts, pcells, offs,
+        index, ekeys, elen, elev, rows, present,
+        kinds, nt, q_init, memory, mt,
+        out_status, out_ticks, out_broken):
+    """Greedy episodes of :class:`~segway_agent.policies.LearnedPolicy` (``memory``: its
+    loop-breaking memory of (key, action) pairs), no learning."""
+    w, W, pad, n, half = geom[0], geom[1], geom[2], geom[3], geom[4]
+    use_station, kk, forecast, max_steps, nA = geom[5] != 0, geom[6], geom[7], geom[8], geom[9]
+    nl = kinds.shape[0] + 1
+    kw = ekeys.shape[1]
+    kbuf = np.zeros((nl, kw), np.uint8)
+    kw64, ekw = kbuf.view(np.uint64), ekeys.view(np.uint64)
+    klen = np.zeros(nl, np.int64)
+    ids = np.zeros(nl, np.int64)
+    q = np.zeros(nA, np.float64)
+    first = np.zeros(max(kk, 1), np.int64)
+    scratch = np.zeros(fields.shape[1], np.int32)
+    st = np.zeros(6, np.int64)
+    wet = np.zeros(2, np.uint64)
+    sp = np.zeros(5, np.int64)
+    onset = geom[11]
+    look = forecast if use_station else 0  # the station reads arrivals up to tick + forecast
+    M = max(memory, 1)
+    mem_keys = np.zeros((M, kw), np.uint8)
+    mem_len = np.zeros(M, np.int64)
+    mem_act = np.zeros(M, np.int64)
+    tried = np.zeros(nA, np.bool_)
+    broken = 0
+    for ep in range(map_of.shape[0]):
+        m = map_of[ep]
+        field = _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk,
+                               scratch, first, sp, geom)
+        if stamp:
+            _stamp_until(1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w, W, pad,
+                         field, region, first)
+        x, y = starts[ep, 0], starts[ep, 1]
+        st[0] = (y + pad) * W + x + pad
+        st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
+        sta, allo, saf, zon, son = static[m], allowed[m], safe[m], zone[m], sonar[m]
+        held = 0   # items in the memory ring
+        head = 0   # oldest item
+        while st[4] == RUNNING:
+            klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
+                                W, n, half, use_station, kk, forecast, wet)
+            _levels(kinds, kbuf, klen, n, wet)
+            _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids)
+            _values(rows, present, nt, ids, nl, q_init, nA, q)
+            a = _argmax(q, nA, mt)
+            if memory > 0:
+                # which actions this key took within the memory
+                for b in range(nA):
+                    tried[b] = False
+                L = klen[0]
+                for u in range(held):
+                    slot = (head + u) % M
+                    if mem_len[slot] != L:
+                        continue
+                    same = True
+                    for j in range(L):
+                        if mem_keys[slot, j] != kbuf[0, j]:
+                            same = False
+                            break
+                    if same:
+                        tried[mem_act[slot]] = True
+                if tried[a]:
+                    mx = -np.inf
+                    cnt = 0
+                    for b in range(nA):
+                        if not tried[b]:
+                            if cnt == 0 or q[b] > mx:
+                                mx = q[b]
+                            cnt += 1
+                    if cnt > 0:
+                        nb = 0
+                        for b in range(nA):
+                            if not tried[b] and q[b] == mx:
+                                nb += 1
+                        if nb > 1:
+                            pick = int(_rand(mt) * nb)
+                        else:
+                            pick = 0
+                        for b in range(nA):
+                            if not tried[b] and q[b] == mx:
+                                if pick == 0:
+                                    a = b
+                                    break
+                                pick -= 1
+                        broken += 1
+                # remember (key, a); forget the oldest beyond the memory
+                if held < memory:
+                    slot = (head + held) % M
+                    held += 1
+                else:
+                    slot = head
+                    head = (head + 1) % M
+                for j in range(L):
+                    mem_keys[slot, j] = kbuf[0, j]
+                mem_len[slot] = L
+                mem_act[slot] = a
+            _step(sta, allo, saf, field, zon, rw, shaping, moves_d, moves_dx, moves_dy, st, a,
+                  max_steps)
+            if stamp:
+                _stamp_until(st[3] + 1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w,
+                             W, pad, field, region, first)
+        out_status[ep] = st[4]
+        out_ticks[ep] = st[3]
+    out_broken[0] += broken
+
+
+# --- driving it from Python -------------------------------------------------------------------
+def key_width(sensors) -> int:
+    """Bytes a table entry's key needs: the exact key, or a layout level's window + near."""
+    w = max(sensors.key_size, sensors.window ** 2 + 10)
+    return (w + 7) // 8 * 8  # whole 64-bit words, zero-padded
+
+
+def _cache_stamp(learner) -> tuple:
+    return (learner.updates, learner.episodes, learner.decays, sum(len(t) for t in learner.tables))
+
+
+def tables_for(learner, sensors) -> KernelTables:
+    """The learner's tables as :class:`KernelTables`, reusing the copy a kernel run left on it
+    while the learner has not changed since (same counters and table sizes)."""
+    cached = getattr(learner, "_kernel_tables", None)
+    if cached is not None and cached[0] == _cache_stamp(learner) and \
+            cached[1].key_width >= key_width(sensors):
+        return cached[1]
+    kt = KernelTables.from_learner(learner, key_width(sensors))
+    learner._kernel_tables = (_cache_stamp(learner), kt)
+    return kt
+
+
+class TrainSession:
+    """A learner trained by the kernel on one cell's worlds. ``run`` plays episodes; ``sync``
+    writes the tables, counters and RNG state back into the learner (before it is saved or
+    used by Python code)."""
+
+    def __init__(self, learner, worlds) -> None:
+        if not applies(learner):
+            raise ValueError("the kernel does not apply to this learner configuration")
+        self.learner = learner
+        self.wa = WorldArrays(worlds)
+        self.kinds = level_kinds(learner.config.backoff)
+        self.tables = tables_for(learner, worlds[0].sensors)
+        self.mt = mt_state(learner.rng)
+        c = learner.config
+        self.lcfg = np.array([c.alpha, c.gamma, c.q_init, float(c.bounded),
+                              float(c.update_rule == "random"), c.epsilon.decay, c.epsilon.floor],
+                             np.float64)
+        self.lstate = np.array([learner.epsilon, learner.decays, learner.episodes,
+                                learner.updates, learner._next_table], np.float64)
+        self._synced = True
+
+    def run(self, map_ids, starts, draws) -> np.ndarray:
+        """Episodes on maps ``map_ids`` from cells ``starts`` (``(x, y)`` each) with the flood
+        draws of :meth:`WorldArrays.draw`; returns each episode's final status."""
+        wa, kt = self.wa, self.tables
+        n = len(map_ids)
+        pcounts, pcells, offs, fields, field_of = wa.pack(map_ids, draws)
+        out = np.zeros(n, np.int64)
+        (static, allowed, safe, sonar, zone, rw, shaping, _, first, region, stencil, closed,
+         stamp, md, mdx, mdy, geom) = wa.world_args()
+        map_of = np.asarray(map_ids, np.int64)
+        starts = np.asarray(starts, np.int64).reshape(n, 2)
+        done = 0
+        while done < n:
+            kt.reserve(wa.max_steps * (len(self.kinds) + 1) + 1)
+            done = _train_episodes(
+                static, allowed, safe, sonar, zone, rw, shaping, fields, first, region, stencil,
+                closed, stamp, md, mdx, mdy, geom, map_of, field_of, starts, pcounts, pcells, offs,
+                kt.index, kt.ekeys, kt.elen, kt.elev, kt.rows, kt.present, kt.counts,
+                self.kinds, self.learner.n_tables, self.lcfg, self.lstate, self.mt, done, out)
+            if done < n:  # the tables might fill during the next episode: grow them
+                kt.reserve(kt.capacity)
+        self._synced = False
+        return out
+
+    def sync_state(self) -> None:
+        """Write epsilon, the counters and the RNG state back into the learner (not the
+        tables: :func:`~segway_agent.qtable.save_learner` takes them as ``tables=``)."""
+        lr, st = self.learner, self.lstate
+        set_mt_state(lr.rng, self.mt)
+        lr.epsilon = float(st[0])
+        lr.decays, lr.episodes, lr.updates, lr._next_table = (int(v) for v in st[1:5])
+
+    def sync(self) -> None:
+        """Write everything back, the tables as the learner's dicts included."""
+        if self._synced:
+            return
+        self.sync_state()
+        self.tables.to_learner(self.learner)
+        self.learner._kernel_tables = (_cache_stamp(self.learner), self.tables)
+        self._synced = True
+
+    @property
+    def epsilon(self) -> float:
+        return float(self.lstate[0])
+
+    @property
+    def n_states(self) -> int:
+        """The learner's ``n_states`` (exact-key states in either table)."""
+        kt = self.tables
+        n = kt.n
+        return int(np.count_nonzero((kt.elev[:n] == 0) & kt.present[:, :n].any(axis=0)))
+
+
+def evaluate_episodes(learner, world, memory: int, starts, rngs):
+    """:class:`~segway_agent.policies.LearnedPolicy`'s greedy episodes (``memory``: its loop
+    breaking) on one world, from cells ``starts``, episode ``i``'s flood drawn from
+    ``rngs[i]`` as ``world.reset(rngs[i], ...)`` draws it. Uses and advances ``learner.rng``.
+    Returns ``(status, ticks, repeats_broken)``, per episode its final status and tick."""
+    wa = WorldArrays([world])
+    kt = tables_for(learner, world.sensors)
+    n = len(starts)
+    draws = [wa.draw(0, rng) for rng in rngs]
+    pcounts, pcells, offs, fields, field_of = wa.pack([0] * n, draws)
+    status = np.zeros(n, np.int64)
+    ticks = np.zeros(n, np.int64)
+    broken = np.zeros(1, np.int64)
+    mt = mt_state(learner.rng)
+    (static, allowed, safe, sonar, zone, rw, shaping, _, first, region, stencil, closed,
+     stamp, md, mdx, mdy, geom) = wa.world_args()
+    _eval_episodes(static, allowed, safe, sonar, zone, rw, shaping, fields, first, region,
+                   stencil, closed, stamp, md, mdx, mdy, geom,
+                   np.zeros(n, np.int64), field_of, np.asarray(starts, np.int64).reshape(n, 2),
+                   pcounts, pcells, offs, kt.index, kt.ekeys, kt.elen, kt.elev, kt.rows, kt.present,
+                   level_kinds(learner.config.backoff), learner.n_tables,
+                   float(learner.config.q_init), int(memory), mt, status, ticks, broken)
+    set_mt_state(learner.rng, mt)
+    return status, ticks, int(broken[0])
+
+
+def warm_up() -> dict:
+    """Compile (or load from the disk cache) the kernel by running one tiny training and
+    evaluation episode; returns ``{"seconds": ..., "cached": bool}``."""
+    from hazard_sim.generator import benchmark_map
+    from hazard_sim.floods import FloodConfig
+    from hazard_sim.world import HazardWorld
+    from .learners import DoubleQLearner
+
+    t0 = time.perf_counter()
+    before = _train_episodes.stats.cache_hits if hasattr(_train_episodes, "stats") else None
+    bm = benchmark_map(32, "sparse", 0)
+    world = HazardWorld(bm.map, FloodConfig("A"))
+    lr = DoubleQLearner(8)
+    sx, sy, _, _ = (int(v) for v in bm.pairs[0])
+    ts = TrainSession(lr, [world])
+    ts.run([0], [(sx, sy)], [None])
+    ts.sync()
+    evaluate_episodes(lr, world, 4, [(sx, sy)], [None])
+    cached = None
+    if before is not None:
+        hits = _train_episodes.stats.cache_hits
+        cached = bool(sum(hits.values()) if isinstance(hits, dict) else hits)
+    return {"seconds": time.perf_counter() - t0, "cached": cached}
