@@ -1,95 +1,142 @@
 #!/usr/bin/env python3
-"""Training speed: steps per second of the training loop (env step + key + epsilon-greedy action
-+ table update) on one core, per map size and learner; then the wall-clock speed-up of the
-``benchmark`` tool with 1 and N worker processes on the same task set. Prints figures only.
+"""Training speed: the compiled kernel against the Python reference, and MiniGrid's bare step.
 
-    .venv/bin/python benchmarks/training_speed.py [--episodes 3000] [--workers 2]
+Prints, in one run, on one core (pinned):
+  * the kernel's compile cost: cold (an empty numba cache) and loaded from the disk cache;
+  * per map size and flood type, training-loop steps/s of the headline configuration
+    (``segway_agent.training.train`` with its defaults: Double-Q, ``near`` back-off, E = (F, S))
+    on the kernel and in Python over the same first ``--iterations`` iterations (the same
+    episodes: the results are identical), the ratio, and the kernel over the report's 1000
+    iterations; a step is one learner update (one move of the robot); everything ``train``
+    does (world set-up, draws, the kernel calls, the final table conversion) is in the time;
+  * MiniGrid's bare ``EmptyEnv(size).step()`` at each size in the same run (if ``minigrid`` is
+    installed: ``pip install minigrid``), and the kernel's ratio to it;
+then, with ``--full-profile``, the wall time of ``benchmark --profile full`` (one seed, all
+cores) on the kernel and, with ``--full-profile-python``, with ``--no-kernel``.
+
+    .venv/bin/python benchmarks/training_speed.py [--iterations 100] [--full-profile]
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import os
 import platform
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
 
-from hazard_sim import FloodConfig, HazardWorld, benchmark_map
-from dataclasses import replace
-
+from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.scenario import Scenario
-from segway_agent.training import DEFAULT_LEARNER, TrainConfig, new_learner, run_training_episode
+from segway_agent import kernel
+from segway_agent.training import TrainConfig, train
 
 
-def training_rate(size: int, kind: str, flood: str, episodes: int, backoff: str = "none",
-                  station: bool = True) -> tuple[float, int]:
-    cfg = TrainConfig(scenario=Scenario(size=size, station=station), learner=kind,
-                      learner_config=replace(DEFAULT_LEARNER, backoff=backoff))
-    learner = new_learner(cfg)
-    maps = [benchmark_map(size, "sparse", i) for i in range(10)]
-    worlds = [HazardWorld(b.map, FloodConfig(flood), cfg.sensors, cfg.rewards) for b in maps]
-    rng = np.random.default_rng(0)
-    steps = 0
+def train_rate(size: int, flood: str, iterations: int, on: bool, learner: str = "double_q"):
+    cfg = TrainConfig(scenario=Scenario(size=size, flood_type=flood), iterations=iterations,
+                      learner=learner)
     t0 = time.perf_counter()
-    for e in range(episodes):
-        b, w = maps[e % 10], worlds[e % 10]
-        sx, sy, gx, gy = (int(v) for v in b.pairs[rng.integers(100)])
-        w.reset(rng, start=(sx, sy), goal=(gx, gy))
-        run_training_episode(w, learner)
-        steps += w.tick
-    return steps / (time.perf_counter() - t0), learner.n_states
+    res = train(cfg, progress=False, kernel=on)
+    dt = time.perf_counter() - t0
+    return res.learner.updates / dt, res.learner.updates, dt
 
 
-def benchmark_wall(workers: int, out: str) -> float:
-    from segway_agent.cli.benchmark import main as bench
-
+def minigrid_rate(size: int, steps: int) -> float | None:
+    try:
+        from minigrid.envs import EmptyEnv
+    except ImportError:
+        return None
+    env = EmptyEnv(size=size, max_steps=10**9)
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).integers(0, 3, steps).tolist()
     t0 = time.perf_counter()
-    with contextlib.redirect_stdout(io.StringIO()):
-        bench(["--sizes", "32", "64", "--floods", "A", "C", "D", "--methods", "double-q", "q-learning",
-               "--iterations", "60", "--pairs", "10", "--workers", str(workers), "--out", out,
-               "--quiet"])
-    return time.perf_counter() - t0
+    for a in acts:
+        env.step(a)
+    return steps / (time.perf_counter() - t0)
+
+
+def compile_cost() -> tuple[float, float]:
+    """Seconds of ``kernel.warm_up()`` in a fresh process with an empty numba cache, then
+    again with that cache filled."""
+    tmp = tempfile.mkdtemp(prefix="numba-cache-")
+    env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+    code = "from segway_agent import kernel; print(kernel.warm_up()['seconds'])"
+    try:
+        cold = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                    capture_output=True, text=True).stdout.split()[-1])
+        warm = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                    capture_output=True, text=True).stdout.split()[-1])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return cold, warm
+
+
+def full_profile(no_kernel: bool) -> float:
+    tmp = tempfile.mkdtemp(prefix="full-profile-")
+    cmd = [sys.executable, "-m", "segway_agent.cli.benchmark", "--profile", "full", "--quiet",
+           "--out", os.path.join(tmp, "out")] + (["--no-kernel"] if no_kernel else [])
+    try:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--episodes", type=int, default=3000)
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--iterations", type=int, default=100,
+                    help="iterations (10 episodes each) timed on both paths (default 100)")
     ap.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128])
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
-    ap.add_argument("--skip-speedup", action="store_true")
-    ap.add_argument("--backoff", default="none", help="the learners' back-off levels")
-    ap.add_argument("--station", type=int, default=1, help="1: key with the station, 0: without")
+    ap.add_argument("--floods", default="".join(FLOOD_TYPES))
+    ap.add_argument("--minigrid-steps", type=int, default=20_000)
+    ap.add_argument("--full-profile", action="store_true",
+                    help="also time benchmark --profile full on the kernel (minutes)")
+    ap.add_argument("--full-profile-python", action="store_true",
+                    help="and with --no-kernel (about 20 minutes on 2 cores)")
     args = ap.parse_args()
+    if kernel.numba is None:
+        print("numba is not installed: nothing to compare", file=sys.stderr)
+        return 1
     print(f"# training_speed: python {platform.python_version()}, numpy {np.__version__}, "
-          f"{platform.machine()}, {os.cpu_count()} cores")
+          f"numba {kernel.numba.__version__}, {platform.machine()}, {os.cpu_count()} cores")
+    cold, warm = compile_cost()
+    print(f"kernel compile: {cold:.1f} s cold (empty cache), {warm:.2f} s from the disk cache")
+    kernel.warm_up()
+    cores = None
     if hasattr(os, "sched_setaffinity"):
         cores = os.sched_getaffinity(0)
         os.sched_setaffinity(0, {min(cores)})
-    print(f"# backoff {args.backoff}, station {bool(args.station)}")
-    print(f"{'size':>5} {'learner':>9} {'flood':>5} {'train steps/s':>14} {'states':>8}")
+    print(f"# one core; headline configuration (train's defaults); {args.iterations} iterations "
+          f"on both paths, then 1000 on the kernel")
+    print(f"{'size':>5} {'flood':>5} {'python steps/s':>15} {'kernel steps/s':>15} {'ratio':>6} "
+          f"{'kernel, 1000 it':>16} {'minigrid bare':>14} {'kernel/minigrid':>16}")
     for size in args.sizes:
-        for kind in ("double_q", "q"):
-            for flood in ("A", "E"):
-                rate, states = training_rate(size, kind, flood, args.episodes, args.backoff,
-                                             bool(args.station))
-                print(f"{size:>5} {kind:>9} {flood:>5} {rate:>14,.0f} {states:>8,}", flush=True)
-    if hasattr(os, "sched_setaffinity"):
+        mg = minigrid_rate(size, args.minigrid_steps)
+        for flood in args.floods:
+            py, n_py, _ = train_rate(size, flood, args.iterations, False)
+            kr, n_kr, _ = train_rate(size, flood, args.iterations, True)
+            assert n_py == n_kr, "the two paths played different episodes"
+            full, _, _ = train_rate(size, flood, 1000, True)
+            mg_s = f"{mg:>14,.0f}" if mg else f"{'n/a':>14}"
+            ratio = f"{full / mg:>15.0f}x" if mg else f"{'':>16}"
+            print(f"{size:>5} {flood:>5} {py:>15,.0f} {kr:>15,.0f} {kr / py:>5.1f}x {full:>16,.0f} "
+                  f"{mg_s} {ratio}", flush=True)
+    if cores is not None:
         os.sched_setaffinity(0, cores)
-    if not args.skip_speedup:
-        tmp = tempfile.mkdtemp(prefix="bench-speedup-")
-        try:
-            w1 = benchmark_wall(1, os.path.join(tmp, "w1"))
-            wn = benchmark_wall(args.workers, os.path.join(tmp, f"w{args.workers}"))
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
-        print(f"benchmark (12 training tasks): 1 worker {w1:.1f} s, {args.workers} workers "
-              f"{wn:.1f} s: speed-up {w1 / wn:.2f}x (ideal {args.workers}x)")
+    if args.full_profile or args.full_profile_python:
+        wall = full_profile(False)
+        print(f"benchmark --profile full, one seed, {os.cpu_count()} workers: kernel {wall:.0f} s",
+              flush=True)
+    if args.full_profile_python:
+        wall = full_profile(True)
+        print(f"benchmark --profile full, one seed, {os.cpu_count()} workers: --no-kernel "
+              f"{wall:.0f} s", flush=True)
     return 0
 
 

@@ -48,8 +48,8 @@ from ..evaluation import evaluate
 from ..policies import ALIASES, DEFAULT_MEMORY, LearnedPolicy, make_policy
 from ..learners import LearnerConfig
 from ..training import DEFAULT_LEARNER, TrainConfig, train
-from .options import (MAX_PAIRS, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
-                      learner_config_of, scenario_of)
+from .options import (MAX_PAIRS, TRAINING_SKIP, add_kernel_argument, add_learner_arguments,
+                      add_scenario_arguments, kernel_of, learner_config_of, scenario_of)
 
 PROFILES = {"quick": {"iterations": 200, "pairs": 20}, "full": {"iterations": 1000, "pairs": 100}}
 LEARNED = {"double-q": "double_q", "q-learning": "q"}
@@ -57,6 +57,7 @@ BASELINES = ("a*", "a*-now", "random")
 METHODS = tuple(LEARNED) + BASELINES
 LEARNED_TITLE = {"double-q": "Double Q-learning", "q-learning": "Q-learning"}
 DENSITY_ORDER = ("sparse", "dense")
+CHECKPOINT_SECONDS = 60.0  # a training task checkpoints at most this often (and at its end)
 
 
 def task_id(size: int, density: str, flood: str, method: str, seed: int | None = None) -> str:
@@ -96,8 +97,9 @@ def run_task(task: dict) -> dict:
         cfg = replace(cfg, learner=LEARNED[method], seed=task.get("seed", cfg.seed))
         row["seed"] = cfg.seed
         run_dir = Path(task["runs"]) / f"{task_name(task)}-{task_signature(task)[:8]}"
-        res = train(cfg, run_dir,
-                    checkpoint_every=max(1, cfg.iterations // 10), progress=False)
+        # checkpoint by the clock: a kernel run takes seconds, a Python one minutes
+        res = train(cfg, run_dir, checkpoint_every=0, checkpoint_seconds=CHECKPOINT_SECONDS,
+                    progress=False, kernel=task.get("kernel"))
         t_train = time.perf_counter() - t0
         curve = res.curve
         row["states"] = res.learner.n_states
@@ -106,7 +108,8 @@ def run_task(task: dict) -> dict:
         for mem in memories:
             t1 = time.perf_counter()
             ev = evaluate(lambda: LearnedPolicy(res.learner, memory=mem), cfg.scenario,
-                          maps=cfg.maps, pairs=task["pairs"], seed=eval_seed, split=split)
+                          maps=cfg.maps, pairs=task["pairs"], seed=eval_seed, split=split,
+                          kernel=task.get("kernel"))
             r = dict(row, **ev.to_dict(), method=method + ("+mem" if mem else ""), memory=mem)
             r["seconds"] = t_train + time.perf_counter() - t1
             rows.append(r)
@@ -136,7 +139,8 @@ def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
                       "pairs": args.pairs, "train": cfg.to_dict(),
                       "split": getattr(args, "split", "standard"),
                       "eval_seed": train_cfg.seed,
-                      "runs": str(out / "runs"), "cells": str(out / "cells")}
+                      "runs": str(out / "runs"), "cells": str(out / "cells"),
+                      "kernel": kernel_of(args)}
             if method in LEARNED:
                 for seed in seeds:
                     tasks.append(dict(common, seed=seed,
@@ -292,7 +296,7 @@ def write_outputs(out: Path, results: list[dict], meta: dict, reported: dict) ->
     cw = csv.writer(buf)
     cw.writerow(["size", "density", "flood", "method", "seed", "epoch", "iterations",
                  "success_rate"])
-    for res in results:
+    for res in sorted(results, key=lambda res: order(res["row"])):  # not arrival order
         r = res["row"]
         for c in res["curve"]:
             cw.writerow([r["size"], r["density"], r["flood"], r["method"], r.get("seed", ""),
@@ -468,6 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--reported", type=Path, help="the report's numbers (default docs/reported-success-rates.csv)")
     ap.add_argument("--quiet", action="store_true")
+    add_kernel_argument(ap)
     # every scenario setting but the three the benchmark sweeps over
     add_scenario_arguments(ap, skip=TRAINING_SKIP + ("size", "density", "flood_type"))
     add_learner_arguments(ap, DEFAULT_LEARNER)
@@ -576,6 +581,12 @@ def _main(args, state: dict) -> int:
           f"{args.iterations} iterations, {args.pairs} pairs per map, {args.workers} workers -> {out}",
           flush=True)
     t0 = time.perf_counter()
+    if todo and kernel_of(args) is not False and any(t["method"] in LEARNED for t in todo):
+        from ..kernel import available, warm_up
+        if available():  # compile (or load) once here, not in every worker at once
+            w = warm_up()
+            how = "loaded from the disk cache" if w["cached"] else "compiled (cached on disk)"
+            print(f"kernel: {how} in {w['seconds']:.1f} s", flush=True)
     results = list(done)
     bar = None
     if not args.quiet:

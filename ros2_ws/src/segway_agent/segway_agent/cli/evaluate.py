@@ -28,7 +28,7 @@ from ..evaluation import episode_rng, evaluate
 from ..policies import DEFAULT_MEMORY, LearnedPolicy, make_policy
 from ..qtable import QTableError, check_observation, load_learner, observation_meta
 from ..training import table_scenario
-from .options import MAX_PAIRS, add_scenario_arguments, scenario_of
+from .options import MAX_PAIRS, add_kernel_argument, add_scenario_arguments, kernel_of, scenario_of
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--memory", type=int_range(0, 10_000), default=DEFAULT_MEMORY,
                     help="with --qtable: the policy's loop-breaking memory [steps] (0 = plain "
                          f"greedy; default {DEFAULT_MEMORY}, what the agent node deploys)")
+    add_kernel_argument(ap)
     # with --qtable, the sensors and rewards come from the table's own metadata
     add_scenario_arguments(ap)
     return ap
@@ -84,7 +85,8 @@ def _main(args) -> int:
         def make():
             return make_policy(args.policy, seed=args.seed)
         name = {"astar": "a*", "astar-now": "a*-now"}.get(args.policy, args.policy)
-    ev = evaluate(make, sc, maps=args.maps, pairs=args.pairs, seed=args.seed)
+    ev = evaluate(make, sc, maps=args.maps, pairs=args.pairs, seed=args.seed,
+                  kernel=kernel_of(args))
     lo, hi = ev.ci95
     print(f"{name} on {sc.size}x{sc.size} {sc.density}, flood {sc.flood_type}: success "
           f"{ev.rate:.1%} (95% CI {lo:.1%}-{hi:.1%}) over {ev.episodes} episodes; {ev.outcomes}")

@@ -24,6 +24,17 @@ TRAINING_SKIP = ("map_index", "map_file")
 MAX_PAIRS = PAIRS_PER_MAP  # standard pairs per benchmark map (--pairs, --eval-pairs)
 
 
+def add_kernel_argument(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--no-kernel", action="store_true",
+                    help="play episodes in the Python reference loops instead of the compiled "
+                         "kernel (same results, 10x or more slower; HAZARD_KERNEL=0 does the same)")
+
+
+def kernel_of(args: argparse.Namespace) -> bool | None:
+    """``False`` with ``--no-kernel``; else ``None``: the kernel where it applies."""
+    return False if getattr(args, "no_kernel", False) else None
+
+
 def add_scenario_arguments(ap: argparse.ArgumentParser, skip=TRAINING_SKIP, defaults=None) -> None:
     scenario.add_arguments(ap, skip=skip, defaults=defaults)
 

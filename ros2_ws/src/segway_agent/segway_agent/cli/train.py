@@ -25,8 +25,8 @@ from ..learners import LEARNERS
 from ..policies import DEFAULT_MEMORY, LearnedPolicy
 from ..qtable import QTableError, read_meta
 from ..training import DEFAULT_LEARNER, TrainConfig, train
-from .options import (MAX_PAIRS, add_learner_arguments, add_scenario_arguments,
-                      learner_config_of, scenario_of)
+from .options import (MAX_PAIRS, add_kernel_argument, add_learner_arguments,
+                      add_scenario_arguments, kernel_of, learner_config_of, scenario_of)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"standard pairs per map for the final greedy evaluation, 0-{MAX_PAIRS} "
                          "(0 = skip; default 100)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_kernel_argument(ap)
     add_scenario_arguments(ap)
     add_learner_arguments(ap, DEFAULT_LEARNER)
     return ap
@@ -84,7 +85,7 @@ def _main(args) -> int:
         raise CliError(f"{args.out} already holds a run (drop --no-resume to resume it)")
     remove_stale_temporaries(args.out)
     res = train(cfg, args.out, checkpoint_every=args.checkpoint_every,
-                resume=not args.no_resume, progress=not args.quiet)
+                resume=not args.no_resume, progress=not args.quiet, kernel=kernel_of(args))
     print(f"trained {cfg.learner} on {cfg.size}x{cfg.size} {cfg.density} flood {cfg.flood}: "
           f"{len(res.successes)} episodes, last epoch success {res.final_epoch_success:.1%}, "
           f"{res.learner.n_states} states")
@@ -93,7 +94,8 @@ def _main(args) -> int:
         report = {}
         for mem in dict.fromkeys([0, args.memory]):  # greedy, then as the agent deploys it
             ev = evaluate(lambda: LearnedPolicy(res.learner, memory=mem), cfg.scenario,
-                          maps=cfg.maps, pairs=args.eval_pairs, seed=cfg.seed)
+                          maps=cfg.maps, pairs=args.eval_pairs, seed=cfg.seed,
+                          kernel=kernel_of(args))
             lo, hi = ev.ci95
             what = "greedy policy" if not mem else f"policy with memory {mem}"
             print(f"{what} on {ev.episodes} standard pairs: success {ev.rate:.1%} "
