@@ -170,7 +170,27 @@ def main(parser: argparse.ArgumentParser, argv: list[str] | None,
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_ERROR)
+    args.explicit = explicit_options(parser, argv)
     return run(lambda: body(args), None if on_interrupt is None else lambda: on_interrupt(args))
+
+
+def explicit_options(parser: argparse.ArgumentParser, argv: list[str] | None) -> frozenset:
+    """The ``dest`` names of the options ``argv`` gives explicitly (not left at a default), for
+    tools whose defaults depend on other options (per-cell settings yield to the user's)."""
+    saved = [(a, a.default) for a in parser._actions]
+    saved_defaults = dict(parser._defaults)
+    try:
+        for a, _ in saved:
+            a.default = argparse.SUPPRESS
+        parser._defaults.clear()
+        ns, _ = parser.parse_known_args(argv)
+    except SystemExit:  # pragma: no cover - argv already parsed once without error
+        return frozenset()
+    finally:
+        for a, d in saved:
+            a.default = d
+        parser._defaults.update(saved_defaults)
+    return frozenset(vars(ns))
 
 
 # --- argparse type= validators (argparse prefixes "argument --name: ") -------------------------

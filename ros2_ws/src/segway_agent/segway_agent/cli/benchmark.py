@@ -47,6 +47,7 @@ from ..backends import BACKENDS, TaskFailed, make_backend
 from ..evaluation import evaluate
 from ..policies import ALIASES, DEFAULT_MEMORY, LearnedPolicy, make_policy
 from ..learners import LearnerConfig
+from ..settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from ..training import DEFAULT_LEARNER, TrainConfig, train
 from .options import (MAX_PAIRS, TRAINING_SKIP, add_kernel_argument, add_learner_arguments,
                       add_scenario_arguments, kernel_of, learner_config_of, scenario_of)
@@ -129,11 +130,12 @@ def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
     cells = parse_cells(getattr(args, "cells", None)) or [
         (size, density, flood) for size in args.sizes for density in args.densities
         for flood in args.floods]
-    tuned = getattr(args, "tuned", None) or {}
+    groups = getattr(args, "groups", None) or {}
     tasks = []
     # biggest first, so the pool's last tasks are short ones
     for size, density, flood in sorted(cells, key=lambda c: -c[0]):
-        cfg = tuned.get((size, density), train_cfg)
+        cfg = apply_settings(train_cfg, groups, getattr(args, "explicit", frozenset()),
+                             cell=(size, density))
         for method in args.methods:
             common = {"size": size, "density": density, "flood": flood, "method": method,
                       "pairs": args.pairs, "train": cfg.to_dict(),
@@ -148,23 +150,6 @@ def build_tasks(args, train_cfg: TrainConfig, out: Path) -> list[dict]:
             else:
                 tasks.append(common)
     return tasks
-
-
-def load_settings(path: Path, base: TrainConfig) -> dict:
-    """``tune``'s ``best.json``: ``{(size, density): base with that group's learner settings
-    and rewards}``. A malformed file is a ``ValueError`` naming it."""
-    try:
-        data = json.loads(path.read_text())
-        if data.get("format") != "hazard-relocation-settings":
-            raise ValueError("not a settings file (format hazard-relocation-settings)")
-        out = {}
-        for g in data["groups"]:
-            cfg = replace(base, learner_config=LearnerConfig.from_dict(g["learner_config"]),
-                          scenario=base.scenario.with_(**g.get("rewards", {})))
-            out[(int(g["size"]), str(g["density"]))] = cfg
-        return out
-    except (OSError, KeyError, TypeError, AttributeError, ValueError) as exc:
-        raise ValueError(f"--settings {path}: {exc}") from None
 
 
 def parse_cells(specs) -> list[tuple[int, str, str]]:
@@ -461,9 +446,11 @@ def build_parser() -> argparse.ArgumentParser:
                          f"{DEFAULT_MEMORY}, what the agent node deploys)")
     ap.add_argument("--workers", type=int_range(1, 256), default=os.cpu_count() or 1,
                     help="worker processes (default: all cores)")
-    ap.add_argument("--settings", type=Path,
-                    help="tuned learner settings per size and density (tune's best.json); "
-                         "cells of other sizes and densities keep the defaults")
+    ap.add_argument("--settings", default=str(DEFAULT_SETTINGS), metavar="FILE|none",
+                    help="learner settings and rewards per size and density, searched on "
+                         "validation pairs (tune's best.json; default: the shipped "
+                         "data/tuned-settings.json, every group); options given here win; "
+                         "'none': the global defaults everywhere")
     ap.add_argument("--backend", choices=BACKENDS, default="process",
                     help="where tasks run: process (a local pool of --workers processes; the "
                          "default) or ray (a local Ray with --workers CPUs on 127.0.0.1, or the "
@@ -570,7 +557,10 @@ def _main(args, state: dict) -> int:
     (out / "cells").mkdir(parents=True, exist_ok=True)
     for folder in (out, out / "cells"):
         remove_stale_temporaries(folder)
-    args.tuned = load_settings(args.settings, base) if args.settings else None
+    try:
+        args.groups = load_settings(args.settings)
+    except ValueError as exc:
+        raise CliError(f"--settings {exc}") from None
     tasks = build_tasks(args, base, out)
     done, todo = [], []
     for t in tasks:
@@ -611,6 +601,7 @@ def _main(args, state: dict) -> int:
     meta = {"profile": args.profile, "iterations": args.iterations, "pairs": args.pairs,
             "workers": args.workers, "seed": args.seed, "wall_seconds": wall,
             "seeds": args.seeds or [args.seed], "split": args.split, "memory": args.memory,
+            "settings": str(args.settings),
             "task_seconds": sum(r["row"]["seconds"] for r in results),
             "train": base.to_dict()}
     atomic_write_text(out / "benchmark.json", json.dumps(meta, indent=1) + "\n")

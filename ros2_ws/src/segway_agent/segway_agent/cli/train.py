@@ -24,6 +24,7 @@ from ..evaluation import evaluate
 from ..learners import LEARNERS
 from ..policies import DEFAULT_MEMORY, LearnedPolicy
 from ..qtable import QTableError, read_meta
+from ..settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from ..training import DEFAULT_LEARNER, TrainConfig, train
 from .options import (MAX_PAIRS, add_kernel_argument, add_learner_arguments,
                       add_scenario_arguments, kernel_of, learner_config_of, scenario_of)
@@ -52,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"standard pairs per map for the final greedy evaluation, 0-{MAX_PAIRS} "
                          "(0 = skip; default 100)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--settings", default=str(DEFAULT_SETTINGS), metavar="FILE|none",
+                    help="learner settings and rewards per size and density, searched on "
+                         "validation pairs (default: the shipped data/tuned-settings.json, the "
+                         "benchmark's); options given here win; 'none': the global defaults")
     add_kernel_argument(ap)
     add_scenario_arguments(ap)
     add_learner_arguments(ap, DEFAULT_LEARNER)
@@ -80,6 +85,10 @@ def _main(args) -> int:
     cfg = TrainConfig(scenario=scenario_of(args), maps=tuple(args.maps),
                       iterations=args.iterations, epoch=args.epoch, learner=args.learner,
                       learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
+    try:
+        cfg = apply_settings(cfg, load_settings(args.settings), getattr(args, "explicit", ()))
+    except ValueError as exc:
+        raise CliError(f"--settings {exc}") from None
     check_output_folder(args.out, "--out")
     if args.no_resume and (args.out / "config.json").exists():
         raise CliError(f"{args.out} already holds a run (drop --no-resume to resume it)")

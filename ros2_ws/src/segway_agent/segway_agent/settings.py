@@ -1,0 +1,135 @@
+"""Searched settings per map size and density: the tools' defaults for each cell group.
+
+A settings file (``tune`` writes one group per search as ``best.json``; the shipped
+``data/tuned-settings.json`` holds every group) is JSON: ``format``
+``"hazard-relocation-settings"``, ``version`` 1, and ``groups``, each with ``size``,
+``density``, ``learner_config`` (a :class:`~segway_agent.learners.LearnerConfig`) and
+``rewards`` (scenario reward settings, e.g. ``reward_progress``), plus free-form records of the
+search. ``train`` and ``benchmark`` apply the group of the cell they train on unless told
+``--settings none``; an option given on the command line always wins over the group's value.
+The groups were searched on validation pairs only (see ``tune``), never on the standard pairs
+the results are scored on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from .learners import LearnerConfig
+from .training import TrainConfig
+
+NONE = "none"  # --settings none: the global defaults only
+
+FORMAT = "hazard-relocation-settings"
+DEFAULT_SETTINGS = Path(__file__).resolve().parent / "data" / "tuned-settings.json"
+
+
+def _learner_dests(cls=LearnerConfig, prefix: str = "") -> dict[str, tuple[str, ...]]:
+    """Command-line ``dest`` of every learner field -> its path in the config (the naming of
+    :mod:`segway_agent.cli.options`: a nested dataclass's fields take its ``prefix``)."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        default = getattr(cls(), f.name)
+        if dataclasses.is_dataclass(default):
+            sub = _learner_dests(type(default), f.metadata.get("prefix", f.name))
+            out.update({d: (f.name, *path) for d, path in sub.items()})
+        else:
+            out[f"{prefix}_{f.name}" if prefix else f.name] = (f.name,)
+    return out
+
+
+LEARNER_DESTS = _learner_dests()
+
+
+def load_settings(path: str | Path) -> dict[tuple[int, str], dict]:
+    """``{(size, density): {"learner_config": LearnerConfig, "rewards": {...}}}`` (``none``:
+    no groups); a malformed file is a ``ValueError`` naming it and what is wrong."""
+    if str(path) == NONE:
+        return {}
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ValueError(f"not a settings file (format {FORMAT})")
+        out = {}
+        for g in data["groups"]:
+            rewards = dict(g.get("rewards", {}))
+            bad = [k for k in rewards if not k.startswith("reward_")]
+            if bad:
+                raise ValueError(f"rewards may only hold reward_* settings, got {bad}")
+            out[(int(g["size"]), str(g["density"]))] = {
+                "learner_config": LearnerConfig.from_dict(g["learner_config"]), "rewards": rewards}
+        return out
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the settings file ({exc.strerror or exc})") from None
+    except (KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def apply_settings(cfg: TrainConfig, groups: dict | None, explicit=frozenset(),
+                   cell: tuple[int, str] | None = None) -> TrainConfig:
+    """``cfg`` with the learner settings and rewards of its cell group (``cell`` = (size,
+    density); default the scenario's), except those named in ``explicit`` (command-line
+    ``dest`` names: the user's values stay). No such group: ``cfg`` unchanged."""
+    key = cell if cell is not None else (cfg.scenario.size, cfg.scenario.density)
+    g = (groups or {}).get(key)
+    if g is None:
+        return cfg
+    lc = g["learner_config"]
+    for dest, path in LEARNER_DESTS.items():
+        if dest in explicit:
+            lc = _set(lc, path, _get(cfg.learner_config, path))
+    rewards = {k: v for k, v in g["rewards"].items() if k not in explicit}
+    return replace(cfg, learner_config=lc, scenario=cfg.scenario.with_(**rewards))
+
+
+def _get(obj, path):
+    for name in path:
+        obj = getattr(obj, name)
+    return obj
+
+
+def _set(obj, path, value):
+    if len(path) == 1:
+        return replace(obj, **{path[0]: value})
+    return replace(obj, **{path[0]: _set(getattr(obj, path[0]), path[1:], value)})
+
+
+def merge_files(paths) -> dict:
+    """One settings document with the groups of ``paths`` (a later file's group replaces an
+    earlier one of the same size and density), groups sorted by density, then size."""
+    groups: dict = {}
+    for p in paths:
+        load_settings(p)  # validated
+        for g in json.loads(Path(p).read_text())["groups"]:
+            groups[(g["density"], int(g["size"]))] = g
+    return {"format": FORMAT, "version": 1,
+            "groups": [groups[k] for k in sorted(groups, key=lambda k: (k[0] != "sparse", k))]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m segway_agent.settings OUT IN [IN ...]``: merge settings files into ``OUT``."""
+    import argparse
+    import sys
+
+    from hazard_sim.fileio import atomic_write_text
+
+    ap = argparse.ArgumentParser(prog="python -m segway_agent.settings", description=main.__doc__)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("inputs", type=Path, nargs="+")
+    args = ap.parse_args(argv)
+    try:
+        doc = merge_files(args.inputs)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    atomic_write_text(args.out, json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {args.out}: " + ", ".join(f"{g['size']} {g['density']}" for g in doc["groups"]))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
