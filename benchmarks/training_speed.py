@@ -8,7 +8,8 @@ Prints, in one run, on one core (pinned):
     on the kernel and in Python over the same first ``--iterations`` iterations (the same
     episodes: the results are identical), the ratio, and the kernel over the report's 1000
     iterations; a step is one learner update (one move of the robot); everything ``train``
-    does (world set-up, draws, the kernel calls, the final table conversion) is in the time;
+    does (world set-up, draws, the kernel calls) is in the time, each path run once before on
+    the same maps so that per-map caches are warm for both;
   * MiniGrid's bare ``EmptyEnv(size).step()`` at each size in the same run (if ``minigrid`` is
     installed: ``pip install minigrid``), and the kernel's ratio to it;
 then, with ``--full-profile``, the wall time of ``benchmark --profile full`` (one seed, all
@@ -33,12 +34,16 @@ import numpy as np
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.scenario import Scenario
 from segway_agent import kernel
+from segway_agent.settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from segway_agent.training import TrainConfig, train
+
+GROUPS = load_settings(DEFAULT_SETTINGS)
 
 
 def train_rate(size: int, flood: str, iterations: int, on: bool, learner: str = "double_q"):
-    cfg = TrainConfig(scenario=Scenario(size=size, flood_type=flood), iterations=iterations,
-                      learner=learner)
+    """Steps/s of ``train`` with the cell group's settings (what ``train`` uses by default)."""
+    cfg = apply_settings(TrainConfig(scenario=Scenario(size=size, flood_type=flood),
+                                     iterations=iterations, learner=learner), GROUPS)
     t0 = time.perf_counter()
     res = train(cfg, progress=False, kernel=on)
     dt = time.perf_counter() - t0
@@ -119,6 +124,7 @@ def main() -> int:
     for size in args.sizes:
         mg = minigrid_rate(size, args.minigrid_steps)
         for flood in args.floods:
+            train_rate(size, flood, 1, False)  # warm the per-map caches (zone distances)
             py, n_py, _ = train_rate(size, flood, args.iterations, False)
             kr, n_kr, _ = train_rate(size, flood, args.iterations, True)
             assert n_py == n_kr, "the two paths played different episodes"

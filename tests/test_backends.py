@@ -1,6 +1,7 @@
 """The sweep backends: same results everywhere, original errors, prompt cancellation, and a
 local Ray that listens on loopback only (real Ray, 2 CPUs, bounded in time)."""
 
+import json
 import math
 import os
 import time
@@ -139,3 +140,16 @@ def test_benchmark_on_ray_stops_on_ctrl_c_keeps_finished_tasks_and_resumes(tmp_p
     m = re.search(r"interrupted: (\d+) of 2 tasks are finished and kept", err)
     assert m and int(m.group(1)) == 1, err
     assert_resumes_one_done(cmd)
+
+
+def test_curves_csv_does_not_depend_on_the_order_tasks_finish(tmp_path):
+    """Workers finish tasks in any order; every output, curves.csv included, is sorted."""
+    from segway_agent.cli.benchmark import write_outputs
+    out = _bench(tmp_path, "once", "--workers", "1")
+    results = [json.loads(p.read_text()) for p in sorted((out / "cells").glob("*.json"))]
+    meta = json.loads((out / "benchmark.json").read_text())
+    for order, name in ((results, "a"), (results[::-1], "b")):
+        (tmp_path / name).mkdir()
+        write_outputs(tmp_path / name, order, meta, {})
+    for f in ("results.csv", "curves.csv", "results_by_seed.csv"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f

@@ -159,3 +159,16 @@ def test_warm_up_reports_the_compile_or_the_cache():
     w = kernel.warm_up()
     assert w["seconds"] >= 0 and w["cached"] in (True, False, None)
     assert np.isfinite(w["seconds"])
+
+
+@pytest.mark.parametrize("flood", ["A", "E"])
+def test_python_drawn_pairs_and_pings_give_the_same_run(flood, monkeypatch):
+    """Where numba's NumPy draws could differ, Python draws them; both give one run."""
+    assert kernel.draws_match()  # the kernel draws them itself here
+    cfg = TrainConfig(scenario=Scenario(size=16, flood_type=flood, station=True), maps=(0, 1),
+                      iterations=20, seed=5)
+    a = train(cfg, progress=False, kernel=True)
+    monkeypatch.setattr(kernel, "_DRAWS_MATCH", False)
+    b = train(cfg, progress=False, kernel=True)
+    assert a.successes == b.successes and a.learner.tables == b.learner.tables
+    assert a.learner.rng.getstate() == b.learner.rng.getstate()

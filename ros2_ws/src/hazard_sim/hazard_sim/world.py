@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from enum import IntEnum
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -100,8 +101,26 @@ class Rewards:
 
 def zone_distance(gmap: GridMap) -> np.ndarray:
     """Moves [cells] of the shortest free path from every cell to the safe zone, ignoring water
-    (the engine's moves, :mod:`hazard_sim.gridgraph`); ``inf`` for obstacles and cut-off cells."""
-    return bfs_distance(gmap.obstacles, gmap.safe)
+    (the engine's moves, :mod:`hazard_sim.gridgraph`); ``inf`` for obstacles and cut-off cells.
+    Read-only: one array per map layout, computed once per process (a 128x128 map's BFS takes
+    0.1 s, and every world of a benchmark task is built on one of ten maps)."""
+    return _zone_distance(gmap.obstacles.tobytes(), gmap.safe.tobytes(), gmap.shape)
+
+
+@lru_cache(maxsize=64)
+def _sonar_of(obstacles: bytes, shape: tuple[int, int], max_range: int) -> np.ndarray:
+    """:func:`~hazard_sim.sensors.sonar_table`, once per map layout (read-only)."""
+    t = sonar_table(np.frombuffer(obstacles, bool).reshape(shape), max_range)
+    t.setflags(write=False)
+    return t
+
+
+@lru_cache(maxsize=64)
+def _zone_distance(obstacles: bytes, safe: bytes, shape: tuple[int, int]) -> np.ndarray:
+    d = bfs_distance(np.frombuffer(obstacles, bool).reshape(shape),
+                     np.frombuffer(safe, bool).reshape(shape))
+    d.setflags(write=False)
+    return d
 
 
 class HazardWorld:
@@ -145,8 +164,7 @@ class HazardWorld:
         self._safe = bytearray(safe.tobytes())
         yy, xx = np.mgrid[:h, :w]
         self._pad_index = ((yy + p) * self._W + (xx + p)).ravel()
-        self._sonar = sonar_table(gmap.obstacles, self.sensors.sonar_range)
-        self._sonar_bytes = [row.tobytes() for row in self._sonar.reshape(-1, 4)]
+        self._sonar = _sonar_of(gmap.obstacles.tobytes(), gmap.shape, self.sensors.sonar_range)
         # per action: dx, dy, padded-index step
         self._moves = tuple((dx, dy, dy * self._W + dx) for dx, dy in ACTIONS)
         self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
@@ -170,6 +188,11 @@ class HazardWorld:
         self._order_pad = np.empty(0, np.int64)
         self._field_cached = False
         self._flood_cache: dict = {}  # per map and flood: what episodes share (see FloodConfig.arrival)
+
+    @cached_property
+    def _sonar_bytes(self) -> list[bytes]:
+        """Each cell's 4 sonar bytes, for :meth:`key` (built on its first call)."""
+        return [row.tobytes() for row in self._sonar.reshape(-1, 4)]
 
     # --- episode -----------------------------------------------------------------------------
     def _default_start_cells(self) -> np.ndarray:

@@ -58,6 +58,7 @@ _LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
                 "layout+near": (LEVEL_LAYOUT, LEVEL_NEAR)}
 # status codes (hazard_sim.world.Status)
 RUNNING, SUCCEEDED, FAILED, TIMED_OUT = 0, 1, 2, 3
+CLOSED = -1  # a stamped field's obstacles and safe cells: below every arrival, read as never
 
 
 def disabled_by_env() -> bool:
@@ -151,10 +152,11 @@ def _hash(level, words, nw):
 
 
 @njit(cache=True)
-def _find(index, ekw, elen, elev, level, words, nw, length):
-    """Entry id of ``(level, key)``, or ``-(slot + 2)`` for the free slot it would take."""
+def _find(index, ekw, elen, elev, level, words, nw, length, hv):
+    """Entry id of ``(level, key)`` (``hv``: its :func:`_hash`), or ``-(slot + 2)`` for the
+    free slot it would take."""
     mask = index.shape[0] - 1
-    s = np.int64(_hash(level, words, nw) & np.uint64(mask))
+    s = np.int64(hv & np.uint64(mask))
     while True:
         e = index[s]
         if e == _EMPTY:
@@ -341,13 +343,16 @@ class WorldArrays:
         cap = fc.radius_cap(w0.map)
         self.stamp = fc.kind == "E" and fc.spread == "euclidean" and math.isfinite(cap)
         self.fields = np.full((m, P), NEVER, np.int32)
+        self.work = np.zeros((m, 1), np.int32)  # E's stamped fields: per map, kept clean
         self.first = np.full((m, self.k * self.k), NEVER, np.int64)
         self.fresh = fc.kind == "E" and not self.stamp  # a field per episode, from Python
         for i, wd in enumerate(worlds):
             if self.stamp:  # the base field: the initial hazard; pings stamped per episode
                 base = np.full(wd.map.shape, NEVER, np.int32)
                 base[wd.map.hazard] = 0
+                base[wd.map.obstacles | wd.map.safe] = CLOSED  # no ping floods them
                 self.fields[i] = self._padded(base)
+                base[base == CLOSED] = NEVER
                 stn = ObservationStation(wd.map.shape, sc.regions, sc.forecast)
                 stn.prepare(base)
                 self.first[i] = stn.first_arrival
@@ -358,12 +363,16 @@ class WorldArrays:
                 stn.prepare(field)
                 self.first[i] = stn.first_arrival
         if self.stamp:
+            self.work = self.fields.copy()
             self.stencil = disc_stencil(cap, fc.speed)
-            self.closed = np.stack([self._padded((wd.map.obstacles | wd.map.safe).astype(np.int32),
-                                                 fill=1).astype(np.uint8) for wd in worlds])
+            r = self.stencil.shape[0] // 2
+            # the disc's half-width per row (a disc row is one run of cells)
+            self.spans = np.array([int((row < 2**30).sum()) // 2 for row in self.stencil], np.int64)
+            assert all((self.stencil[dy, r - sp:r + sp + 1] < 2**30).all()
+                       for dy, sp in enumerate(self.spans))
         else:
             self.stencil = np.zeros((1, 1), np.int32)
-            self.closed = np.zeros((m, 1), np.uint8)
+            self.spans = np.zeros(1, np.int64)
         dx = np.array([d[0] for d in ACTIONS], np.int64)
         dy = np.array([d[1] for d in ACTIONS], np.int64)
         self.moves = (dy * self.W + dx, dx, dy)
@@ -411,7 +420,8 @@ class WorldArrays:
 
     def world_args(self):
         return (self.static, self.allowed, self.safe, self.sonar, self.zone, self.rewards,
-                self.shaping, self.fields, self.first, self.region, self.stencil, self.closed,
+                self.shaping, self.fields, self.work, self.first, self.region, self.stencil,
+                self.spans,
                 self.stamp, *self.moves, self.geom)
 
 
@@ -421,14 +431,14 @@ def level_kinds(backoff: str) -> np.ndarray:
 
 # --- the episode ------------------------------------------------------------------------------
 @njit(cache=True)
-def _stamp_until(limit, sp, counts, cells, onset, stencil, closed_row, w, W, pad, field, region,
-                 first):
+def _stamp_until(limit, sp, counts, cells, onset, stencil, spans, w, W, pad, field, region,
+                 first, use_first):
     """Stamp flood E's pings born at ticks <= ``limit`` that are not stamped yet (``sp`` =
-    [next tick index, its end, next cell, cells end]) into ``field``, keeping ``first`` (the
-    station's per-region first arrival) up to date. A ping born at ``b`` only sets arrivals
-    >= ``b``, so the field is exact for every test ``arrival <= t`` with ``t <= limit``."""
+    [next tick index, its end, next cell, cells end, first tick index]) into ``field``, and
+    (``use_first``) keep ``first``, the station's per-region first arrival, up to date. A ping
+    born at ``b`` only sets arrivals >= ``b``, so the field is exact for every test
+    ``arrival <= t`` with ``t <= limit``. Closed cells hold ``CLOSED`` and are never lowered."""
     r = (stencil.shape[0] - 1) // 2
-    big = 1 << 30
     h = field.shape[0] // W - 2 * pad
     k, kend, q = sp[0], sp[1], sp[2]
     while k < kend and onset + 1 + (k - sp[4]) <= limit:
@@ -437,41 +447,57 @@ def _stamp_until(limit, sp, counts, cells, onset, stencil, closed_row, w, W, pad
             cell = cells[q]
             q += 1
             cx, cy = cell % w, cell // w
-            for dy in range(max(-r, -cy), min(r, h - 1 - cy) + 1):  # the disc's box, clipped
+            for dy in range(max(-r, -cy), min(r, h - 1 - cy) + 1):  # the disc, clipped
+                half = spans[dy + r]
                 row = (cy + dy + pad) * W + cx + pad
-                for dx in range(max(-r, -cx), min(r, w - 1 - cx) + 1):
-                    s = stencil[dy + r, dx + r]
-                    if s >= big:
-                        continue
+                srow = stencil[dy + r]
+                for dx in range(max(-half, -cx), min(half, w - 1 - cx) + 1):
+                    v = srow[dx + r] + born
                     idx = row + dx
-                    if closed_row[idx]:
-                        continue
-                    v = s + born
                     if v < field[idx]:
                         field[idx] = v
-                        g = region[idx]
-                        if g >= 0 and v < first[g]:
-                            first[g] = v
+                        if use_first:
+                            g = region[idx]
+                            if g >= 0 and v < first[g]:
+                                first[g] = v
         k += 1
     sp[0], sp[2] = k, q
 
 
 @njit(cache=True)
+def _unstamp(sp, counts, cells, stencil, spans, w, W, pad, field, base):
+    """Undo this episode's stamps: copy ``base`` back over every disc stamped so far (``sp``
+    as in :func:`_stamp_until`, from the episode's first ping), so ``field`` is the map's base
+    field again without copying the whole map."""
+    r = (stencil.shape[0] - 1) // 2
+    h = field.shape[0] // W - 2 * pad
+    q0, q1 = sp[5], sp[2]
+    for q in range(q0, q1):
+        cell = cells[q]
+        cx, cy = cell % w, cell // w
+        for dy in range(max(-r, -cy), min(r, h - 1 - cy) + 1):
+            half = spans[dy + r]
+            row = (cy + dy + pad) * W + cx + pad
+            for dx in range(max(-half, -cx), min(half, w - 1 - cx) + 1):
+                field[row + dx] = base[row + dx]
+
+
+@njit(cache=True)
 def _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk, scratch,
                    first, sp, geom):
-    """The episode's arrival field (a fixed row, or map ``m``'s base row to stamp into) and
-    its station first arrivals; ``sp``: the stamping cursor of :func:`_stamp_until`."""
+    """The episode's arrival field (a fixed row, or ``scratch``: map ``m``'s working copy of
+    its base row, to stamp into) and its station first arrivals; ``sp``: the stamping cursor
+    of :func:`_stamp_until`."""
     first[:kk] = first_fixed[m, :kk]
     if not stamp:
         field = fields[field_of[ep]]
         if geom[10] != 0 and geom[5] != 0:  # a fresh field per episode: its first arrivals
             _first_arrivals(field, region, first)
         return field
-    scratch[:] = fields[field_of[ep]]
     sp[0], sp[1] = offs[ep, 0], offs[ep + 1, 0]
     sp[2], sp[3] = offs[ep, 1], offs[ep + 1, 1]
-    sp[4] = offs[ep, 0]
-    return scratch
+    sp[4], sp[5] = offs[ep, 0], offs[ep, 1]
+    return scratch  # map m's working copy of its base field, clean (see _unstamp)
 
 
 @njit(cache=True)
@@ -498,7 +524,8 @@ def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, us
         base = r0 + r * W
         for c in range(n):
             j = base + c
-            if field[j] <= tick:
+            f = field[j]
+            if f <= tick and f >= 0:
                 buf[L] = static[j] | HAZARD_CODE
                 rows |= np.uint64(1) << np.uint64(r)
                 cols |= np.uint64(1) << np.uint64(c)
@@ -555,9 +582,12 @@ def _levels(kinds, kbuf, klen, n, wet):
 
 
 @njit(cache=True)
-def _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids):
+def _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh):
+    """Every level's entry id (or free slot) of the keys in ``kw64``; ``kh``: their hashes."""
     for lv in range(nl):
-        ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], (klen[lv] + 7) // 8, klen[lv])
+        nw = (klen[lv] + 7) // 8
+        kh[lv] = _hash(lv, kw64[lv], nw)
+        ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], nw, klen[lv], kh[lv])
 
 
 @njit(cache=True)
@@ -663,10 +693,12 @@ def _step(static, allowed, safe, field, zone, rw, shaping, moves_d, moves_dx, mo
 @njit(cache=True)
 def _train_episodes(
         # world (stacked per map)
-        static, allowed, safe, sonar, zone, rw, shaping, fields, first_fixed, region, stencil,
-        closed, stamp, moves_d, moves_dx, moves_dy, geom,
+        static, allowed, safe, sonar, zone, rw, shaping, fields, work, first_fixed, region,
+        stencil, spans, stamp, moves_d, moves_dx, moves_dy, geom,
         # episodes
         map_of, field_of, starts, pcounts, pcells, offs,
+        # or drawn here: the pairs and flood E's pings, from NumPy's generator ``rng``
+        draw, rng, pairs3, npairs, cand2, ncand, ping_rate,
         # tables
         index, ekeys, elen, elev, rows, present, counts,
         # learner
@@ -679,7 +711,10 @@ def _train_episodes(
     lcfg = [alpha, gamma, q_init, bounded, coin, eps_decay, eps_floor].
     lstate = [epsilon, decays, episodes, updates, next_table] (float64; updated in place).
     Plays episodes ``ep_start ..``; returns the index of the first one not played, early when
-    the tables might fill during the next (the caller grows them and calls again).
+    the tables might fill during the next (the caller grows them and calls again). With
+    ``draw``, each episode draws its pair index and (flood E) its pings from ``rng`` exactly as
+    ``train`` and ``HazardWorld.reset`` draw them (numba's NumPy ``Generator`` methods, checked
+    against NumPy's by :func:`draws_match`); otherwise they come in ``starts`` / ``pcounts``.
     """
     w, W, pad, n, half = geom[0], geom[1], geom[2], geom[3], geom[4]
     use_station, kk, forecast, max_steps, nA = geom[5] != 0, geom[6], geom[7], geom[8], geom[9]
@@ -694,13 +729,15 @@ def _train_episodes(
     klen2 = np.zeros(nl, np.int64)
     ids = np.zeros(nl, np.int64)
     ids2 = np.zeros(nl, np.int64)
+    kh = np.zeros(nl, np.uint64)
+    kh2 = np.zeros(nl, np.uint64)
     q = np.zeros(nA, np.float64)
     first = np.zeros(max(kk, 1), np.int64)
-    scratch = np.zeros(fields.shape[1], np.int32)
     st = np.zeros(6, np.int64)
     wet = np.zeros(2, np.uint64)
-    sp = np.zeros(5, np.int64)
+    sp = np.zeros(6, np.int64)
     onset = geom[11]
+    n_ticks = max(0, max_steps - onset)  # E's Poisson draws: one per tick 1 .. max_steps
     look = forecast if use_station else 0  # the station reads arrivals up to tick + forecast
     eps = lstate[0]
     next_table = int(lstate[4])
@@ -709,19 +746,33 @@ def _train_episodes(
             return ep
         updates = 0
         m = map_of[ep]
-        field = _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk,
-                               scratch, first, sp, geom)
+        if draw:  # train's pair draw, then reset's flood draws, in their order
+            j = rng.integers(0, npairs[m])
+            x, y = pairs3[m, j, 0], pairs3[m, j, 1]
+            first[:kk] = first_fixed[m, :kk]
+            if stamp:
+                ecounts = rng.poisson(ping_rate, n_ticks)
+                ecells = cand2[m][rng.integers(0, ncand[m], ecounts.sum())]
+                sp[0], sp[1], sp[2], sp[3], sp[4], sp[5] = 0, n_ticks, 0, ecells.shape[0], 0, 0
+                field = work[m]
+            else:
+                ecounts, ecells = pcounts, pcells
+                field = fields[m]
+        else:
+            x, y = starts[ep, 0], starts[ep, 1]
+            ecounts, ecells = pcounts, pcells
+            field = _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk,
+                                   work[m], first, sp, geom)
         if stamp:
-            _stamp_until(1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w, W, pad,
-                         field, region, first)
-        x, y = starts[ep, 0], starts[ep, 1]
+            _stamp_until(1 + look, sp, ecounts, ecells, onset, stencil, spans, w, W, pad,
+                         field, region, first, use_station)
         st[0] = (y + pad) * W + x + pad
         st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
         sta, allo, saf, zon, son = static[m], allowed[m], safe[m], zone[m], sonar[m]
         klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
                             use_station, kk, forecast, wet)
         _levels(kinds, kbuf, klen, n, wet)
-        _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids)
+        _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
         while True:
             # act: epsilon-greedy on QA + QB (or Q), ties at random
             if _rand(mt) < eps:
@@ -731,16 +782,16 @@ def _train_episodes(
                 a = _argmax(q, nA, mt)
             r = _step(sta, allo, saf, field, zon, rw, shaping, moves_d, moves_dx, moves_dy, st, a,
                       max_steps)
-            if stamp:
-                _stamp_until(st[3] + 1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w,
-                             W, pad, field, region, first)
+            if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
+                _stamp_until(st[3] + 1 + look, sp, ecounts, ecells, onset, stencil, spans, w,
+                             W, pad, field, region, first, use_station)
             status = st[4]
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
             klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
                                  W, n, half, use_station, kk, forecast, wet)
             _levels(kinds, kbuf2, klen2, n, wet)
-            _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2)
+            _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2, kh2)
             # update
             if nt == 2:
                 if coin:
@@ -773,7 +824,7 @@ def _train_episodes(
                 e = ids[lv]
                 if e < 0:
                     nw = (klen[lv] + 7) // 8
-                    e = _find(index, ekw, elen, elev, lv, kw64[lv], nw, klen[lv])
+                    e = _find(index, ekw, elen, elev, lv, kw64[lv], nw, klen[lv], kh[lv])
                     if e < 0:
                         e = _insert(index, ekw, elen, elev, counts, lv, kw64[lv], nw, klen[lv], e)
                     ids[lv] = e
@@ -798,10 +849,14 @@ def _train_episodes(
             kw64, kw642 = kw642, kw64
             klen, klen2 = klen2, klen
             ids, ids2 = ids2, ids
+            kh, kh2 = kh2, kh
             for lv in range(nl):
                 if ids[lv] < 0:
                     ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], (klen[lv] + 7) // 8,
-                                    klen[lv])
+                                    klen[lv], kh[lv])
+        if stamp:
+            _unstamp(sp, ecounts, ecells, stencil, spans, w, W, pad, field,
+                     fields[m if draw else field_of[ep]])
         out_status[ep] = st[4]
         # end_episode: count, decay epsilon
         lstate[2] += 1
@@ -816,8 +871,8 @@ def _train_episodes(
 
 @njit(cache=True)
 def _eval_episodes(
-        static, allowed, safe, sonar, zone, rw, shaping, fields, first_fixed, region, stencil,
-        closed, stamp, moves_d, moves_dx, moves_dy, geom,
+        static, allowed, safe, sonar, zone, rw, shaping, fields, work, first_fixed, region,
+        stencil, spans, stamp, moves_d, moves_dx, moves_dy, geom,
         map_of, field_of, starts, pcounts, pcells, offs,
         index, ekeys, elen, elev, rows, present,
         kinds, nt, q_init, memory, mt,
@@ -832,12 +887,12 @@ def _eval_episodes(
     kw64, ekw = kbuf.view(np.uint64), ekeys.view(np.uint64)
     klen = np.zeros(nl, np.int64)
     ids = np.zeros(nl, np.int64)
+    kh = np.zeros(nl, np.uint64)
     q = np.zeros(nA, np.float64)
     first = np.zeros(max(kk, 1), np.int64)
-    scratch = np.zeros(fields.shape[1], np.int32)
     st = np.zeros(6, np.int64)
     wet = np.zeros(2, np.uint64)
-    sp = np.zeros(5, np.int64)
+    sp = np.zeros(6, np.int64)
     onset = geom[11]
     look = forecast if use_station else 0  # the station reads arrivals up to tick + forecast
     M = max(memory, 1)
@@ -848,12 +903,12 @@ def _eval_episodes(
     broken = 0
     for ep in range(map_of.shape[0]):
         m = map_of[ep]
-        field = _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk,
-                               scratch, first, sp, geom)
-        if stamp:
-            _stamp_until(1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w, W, pad,
-                         field, region, first)
         x, y = starts[ep, 0], starts[ep, 1]
+        field = _episode_start(ep, m, fields, field_of, stamp, offs, first_fixed, region, kk,
+                               work[m], first, sp, geom)
+        if stamp:
+            _stamp_until(1 + look, sp, pcounts, pcells, onset, stencil, spans, w, W, pad,
+                         field, region, first, use_station)
         st[0] = (y + pad) * W + x + pad
         st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
         sta, allo, saf, zon, son = static[m], allowed[m], safe[m], zone[m], sonar[m]
@@ -863,7 +918,7 @@ def _eval_episodes(
             klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
                                 W, n, half, use_station, kk, forecast, wet)
             _levels(kinds, kbuf, klen, n, wet)
-            _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids)
+            _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
             _values(rows, present, nt, ids, nl, q_init, nA, q)
             a = _argmax(q, nA, mt)
             if memory > 0:
@@ -919,12 +974,47 @@ def _eval_episodes(
                 mem_act[slot] = a
             _step(sta, allo, saf, field, zon, rw, shaping, moves_d, moves_dx, moves_dy, st, a,
                   max_steps)
-            if stamp:
-                _stamp_until(st[3] + 1 + look, sp, pcounts, pcells, onset, stencil, closed[m], w,
-                             W, pad, field, region, first)
+            if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
+                _stamp_until(st[3] + 1 + look, sp, pcounts, pcells, onset, stencil, spans, w,
+                             W, pad, field, region, first, use_station)
+        if stamp:
+            _unstamp(sp, pcounts, pcells, stencil, spans, w, W, pad, field, fields[field_of[ep]])
         out_status[ep] = st[4]
         out_ticks[ep] = st[3]
     out_broken[0] += broken
+
+
+# --- NumPy's draws in the kernel ----------------------------------------------------------------
+@njit(cache=True)
+def _probe_draws(rng, k):
+    out = np.zeros(3 * k, np.int64)
+    for i in range(k):
+        out[3 * i] = rng.integers(0, 100)
+        c = rng.poisson(0.3, 64)
+        cells = rng.integers(0, 15_000, c.sum())
+        out[3 * i + 1] = c.sum()
+        out[3 * i + 2] = cells.sum()
+    return out
+
+
+_DRAWS_MATCH: bool | None = None
+_DUMMY_RNG = np.random.default_rng(0)  # the kernel's rng argument when Python drew
+
+
+def draws_match() -> bool:
+    """Whether numba's ``Generator.integers`` / ``poisson`` give NumPy's numbers here (checked
+    once per process on a fixed seed; if not, the pairs and pings are drawn in Python)."""
+    global _DRAWS_MATCH
+    if _DRAWS_MATCH is None:
+        a = _probe_draws(np.random.default_rng(20261214), 200).tolist()
+        rng = np.random.default_rng(20261214)
+        b = []
+        for _ in range(200):
+            b.append(int(rng.integers(100)))
+            c = rng.poisson(0.3, size=64)
+            b += [int(c.sum()), int(rng.integers(0, 15_000, size=int(c.sum())).sum())]
+        _DRAWS_MATCH = a == b
+    return _DRAWS_MATCH
 
 
 # --- driving it from Python -------------------------------------------------------------------
@@ -935,7 +1025,10 @@ def key_width(sensors) -> int:
 
 
 def _cache_stamp(learner) -> tuple:
-    return (learner.updates, learner.episodes, learner.decays, sum(len(t) for t in learner.tables))
+    """What says the learner is as a kernel copy left it: its counters (learning bumps them)
+    and its tables' version (replacing them bumps it). Editing the dicts by hand does not."""
+    return (learner.updates, learner.episodes, learner.decays, learner.tables_version,
+            learner._pending is not None)
 
 
 def tables_for(learner, sensors) -> KernelTables:
@@ -955,7 +1048,7 @@ class TrainSession:
     writes the tables, counters and RNG state back into the learner (before it is saved or
     used by Python code)."""
 
-    def __init__(self, learner, worlds) -> None:
+    def __init__(self, learner, worlds, pairs=None) -> None:
         if not applies(learner):
             raise ValueError("the kernel does not apply to this learner configuration")
         self.learner = learner
@@ -970,24 +1063,61 @@ class TrainSession:
         self.lstate = np.array([learner.epsilon, learner.decays, learner.episodes,
                                 learner.updates, learner._next_table], np.float64)
         self._synced = True
+        # the pairs (and flood E's pings) are drawn in the kernel when numba's draws are NumPy's
+        self.can_draw = (pairs is not None and not self.wa.fresh and draws_match()
+                         and len({len(p) for p in pairs}) == 1)
+        if self.can_draw:
+            assert pairs is not None
+            self.pairs3 = np.ascontiguousarray(np.stack([np.asarray(p, np.int64) for p in pairs]))
+            self.npairs = np.array([len(p) for p in pairs], np.int64)
+            cands = [np.flatnonzero(~(wd.map.obstacles | wd.map.safe).ravel()) for wd in worlds]
+            self.cand2 = np.zeros((len(cands), max(len(cd) for cd in cands)), np.int64)
+            for i, cd in enumerate(cands):
+                self.cand2[i, :len(cd)] = cd
+            self.ncand = np.array([len(cd) for cd in cands], np.int64)
+            self.ping_rate = float(worlds[0].flood.ping_rate)
 
     def run(self, map_ids, starts, draws) -> np.ndarray:
         """Episodes on maps ``map_ids`` from cells ``starts`` (``(x, y)`` each) with the flood
         draws of :meth:`WorldArrays.draw`; returns each episode's final status."""
+        return self._run(map_ids, starts, draws, None)
+
+    def run_drawn(self, map_ids, rng) -> np.ndarray:
+        """Episodes on maps ``map_ids`` whose pair (and flood) the kernel draws from ``rng``, a
+        NumPy ``Generator``, in the order ``train``'s loop and ``HazardWorld.reset`` draw them
+        (requires :attr:`can_draw`); returns each episode's final status."""
+        if not self.can_draw:
+            raise ValueError("this session cannot draw in the kernel (see can_draw)")
+        return self._run(map_ids, None, None, rng)
+
+    def _run(self, map_ids, starts, draws, rng) -> np.ndarray:
         wa, kt = self.wa, self.tables
         n = len(map_ids)
-        pcounts, pcells, offs, fields, field_of = wa.pack(map_ids, draws)
+        draw = rng is not None
+        if draw:
+            none = np.zeros(0, np.int64)
+            pcounts, pcells, offs = none, none, np.zeros((n + 1, 2), np.int64)
+            fields, field_of = wa.fields, np.asarray(map_ids, np.int64)
+            starts = np.zeros((n, 2), np.int64)
+            pairs3, npairs, cand2, ncand, rate = (self.pairs3, self.npairs, self.cand2,
+                                                  self.ncand, self.ping_rate)
+        else:
+            pcounts, pcells, offs, fields, field_of = wa.pack(map_ids, draws)
+            starts = np.asarray(starts, np.int64).reshape(n, 2)
+            rng = _DUMMY_RNG
+            pairs3, npairs = np.zeros((1, 1, 4), np.int64), np.zeros(1, np.int64)
+            cand2, ncand, rate = np.zeros((1, 1), np.int64), np.zeros(1, np.int64), 0.0
         out = np.zeros(n, np.int64)
-        (static, allowed, safe, sonar, zone, rw, shaping, _, first, region, stencil, closed,
+        (static, allowed, safe, sonar, zone, rw, shaping, _, work, first, region, stencil, spans,
          stamp, md, mdx, mdy, geom) = wa.world_args()
         map_of = np.asarray(map_ids, np.int64)
-        starts = np.asarray(starts, np.int64).reshape(n, 2)
         done = 0
         while done < n:
             kt.reserve(wa.max_steps * (len(self.kinds) + 1) + 1)
             done = _train_episodes(
-                static, allowed, safe, sonar, zone, rw, shaping, fields, first, region, stencil,
-                closed, stamp, md, mdx, mdy, geom, map_of, field_of, starts, pcounts, pcells, offs,
+                static, allowed, safe, sonar, zone, rw, shaping, fields, work, first, region,
+                stencil, spans, stamp, md, mdx, mdy, geom, map_of, field_of, starts, pcounts,
+                pcells, offs, draw, rng, pairs3, npairs, cand2, ncand, rate,
                 kt.index, kt.ekeys, kt.elen, kt.elev, kt.rows, kt.present, kt.counts,
                 self.kinds, self.learner.n_tables, self.lcfg, self.lstate, self.mt, done, out)
             if done < n:  # the tables might fill during the next episode: grow them
@@ -1003,13 +1133,25 @@ class TrainSession:
         lr.epsilon = float(st[0])
         lr.decays, lr.episodes, lr.updates, lr._next_table = (int(v) for v in st[1:5])
 
-    def sync(self) -> None:
-        """Write everything back, the tables as the learner's dicts included."""
+    def sync(self, lazy: bool = False) -> None:
+        """Write everything back, the tables as the learner's dicts included (``lazy``: when the
+        learner's :attr:`~segway_agent.learners.TabularLearner.tables` are first read; a
+        128x128 run's conversion takes a few tenths of a second that evaluation and saving on
+        the kernel do not need)."""
         if self._synced:
             return
         self.sync_state()
-        self.tables.to_learner(self.learner)
-        self.learner._kernel_tables = (_cache_stamp(self.learner), self.tables)
+        lr, kt = self.learner, self.tables
+
+        def fill() -> None:
+            kt.to_learner(lr)
+            lr._kernel_tables = (_cache_stamp(lr), kt)
+
+        if lazy:
+            lr.defer_tables(fill)
+            lr._kernel_tables = (_cache_stamp(lr), kt)
+        else:
+            fill()
         self._synced = True
 
     @property
@@ -1038,10 +1180,10 @@ def evaluate_episodes(learner, world, memory: int, starts, rngs):
     ticks = np.zeros(n, np.int64)
     broken = np.zeros(1, np.int64)
     mt = mt_state(learner.rng)
-    (static, allowed, safe, sonar, zone, rw, shaping, _, first, region, stencil, closed,
+    (static, allowed, safe, sonar, zone, rw, shaping, _, work, first, region, stencil, spans,
      stamp, md, mdx, mdy, geom) = wa.world_args()
-    _eval_episodes(static, allowed, safe, sonar, zone, rw, shaping, fields, first, region,
-                   stencil, closed, stamp, md, mdx, mdy, geom,
+    _eval_episodes(static, allowed, safe, sonar, zone, rw, shaping, fields, work, first, region,
+                   stencil, spans, stamp, md, mdx, mdy, geom,
                    np.zeros(n, np.int64), field_of, np.asarray(starts, np.int64).reshape(n, 2),
                    pcounts, pcells, offs, kt.index, kt.ekeys, kt.elen, kt.elev, kt.rows, kt.present,
                    level_kinds(learner.config.backoff), learner.n_tables,

@@ -190,7 +190,9 @@ class TabularLearner:
         self.abstraction = abstraction if self.n_levels > 1 else None
         self.action_count = action_count
         self.rng = random.Random(seed)
-        self.tables: list[dict] = [{} for _ in range(self.n_tables * self.n_levels)]
+        self._pending: Callable[[], None] | None = None
+        self.tables_version = 0
+        self.tables = [{} for _ in range(self.n_tables * self.n_levels)]
         self.visits: list[dict] = [{} for _ in range(self.n_tables * self.n_levels)]
         self.epsilon = self.config.epsilon.start
         self.decays = 0
@@ -200,6 +202,27 @@ class TabularLearner:
         self._zero = (float(self.config.q_init),) * n_actions
         self._alpha_const = self.config.alpha if self.config.alpha_visits == 0.0 else None
         self._bounded = self.config.bounded
+
+    # --- the tables ----------------------------------------------------------------------------
+    @property
+    def tables(self) -> list[dict]:
+        """Every level's tables, level-major: ``tables[level * n_tables + X]`` maps a state to
+        its row of ``n_actions`` values (the compiled kernel fills them on first access after a
+        kernel run)."""
+        if self._pending is not None:
+            fill, self._pending = self._pending, None
+            fill()
+        return self._tables
+
+    @tables.setter
+    def tables(self, value: list[dict]) -> None:
+        self._pending = None
+        self._tables = value
+        self.tables_version += 1
+
+    def defer_tables(self, fill: Callable[[], None]) -> None:
+        """Let ``fill()`` set :attr:`tables` when they are first read (the kernel's copy)."""
+        self._pending = fill
 
     # --- levels --------------------------------------------------------------------------------
     def level_keys(self, state: State) -> tuple:

@@ -141,6 +141,7 @@ class TrainResult:
     successes: list[bool]          # one per episode, in order
     curve: list[dict]              # one row per finished epoch
     out_dir: Path | None = None
+    n_states: int = -1             # the learner's exact-key states at the end
 
     @property
     def final_epoch_success(self) -> float:
@@ -280,7 +281,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
     session = None
     if use_kernel(learner, kernel):
         from .kernel import TrainSession
-        session = TrainSession(learner, [w for _, w in worlds])
+        session = TrainSession(learner, [w for _, w in worlds], [bm.pairs for bm, _ in worlds])
 
     def checkpoint(it: int, final: bool = False) -> None:
         if out is None:
@@ -315,7 +316,11 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
                 world.reset(rng, start=(sx, sy), goal=(gx, gy))
                 successes.append(run_training_episode(world, learner))
             epsilon, n_states = learner.epsilon, (lambda: learner.n_states)
-        else:  # the same draws in the same order; the kernel plays the episodes
+        elif session.can_draw:  # the kernel draws the pairs and pings, in the same order
+            map_ids = list(range(len(worlds))) * (stop - it)
+            successes.extend((session.run_drawn(map_ids, rng) == Status.SUCCEEDED).tolist())
+            epsilon, n_states = session.epsilon, (lambda: session.n_states)
+        else:  # the same draws in the same order, made here; the kernel plays the episodes
             map_ids, starts, draws = [], [], []
             for _ in range(it, stop):
                 for m, (bm, world) in enumerate(worlds):
@@ -343,14 +348,15 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
         bar.close()
     curve = _curve(successes, cfg, eps_by_epoch, states_by_epoch)
     done = len(successes) == cfg.iterations * len(cfg.maps)
+    states = session.n_states if session is not None else learner.n_states
     if session is not None:
-        session.sync()
+        session.sync(lazy=True)  # the dicts are built if and when something reads them
     if out is not None:
         checkpoint(len(successes) // len(cfg.maps))
         if done:
             summary = {"episodes": len(successes), "successes": int(sum(successes)),
                        "final_epoch_success": curve[-1]["success_rate"] if curve else None,
-                       "states": learner.n_states, "updates": learner.updates,
+                       "states": states, "updates": learner.updates,
                        "epsilon": learner.epsilon}
             save_learner(learner, out / "qtable.npz", obs_meta,
                          {"config": cfg_dict, "summary": summary},
@@ -359,4 +365,4 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
             if curve:
                 plot_curve(curve, out / "curve.png",
                            f"{cfg.learner} {cfg.size}x{cfg.size} {cfg.density}, flood {cfg.flood}")
-    return TrainResult(learner, cfg, successes, curve, out)
+    return TrainResult(learner, cfg, successes, curve, out, states)

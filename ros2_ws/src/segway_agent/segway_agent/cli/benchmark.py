@@ -103,7 +103,7 @@ def run_task(task: dict) -> dict:
                     progress=False, kernel=task.get("kernel"))
         t_train = time.perf_counter() - t0
         curve = res.curve
-        row["states"] = res.learner.n_states
+        row["states"] = res.n_states
         row["final_epoch_success"] = res.final_epoch_success
         memories = [0] + ([task["memory"]] if task.get("memory") else [])
         for mem in memories:

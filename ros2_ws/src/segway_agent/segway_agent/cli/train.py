@@ -97,7 +97,7 @@ def _main(args) -> int:
                 resume=not args.no_resume, progress=not args.quiet, kernel=kernel_of(args))
     print(f"trained {cfg.learner} on {cfg.size}x{cfg.size} {cfg.density} flood {cfg.flood}: "
           f"{len(res.successes)} episodes, last epoch success {res.final_epoch_success:.1%}, "
-          f"{res.learner.n_states} states")
+          f"{res.n_states} states")
     print(f"wrote {args.out / 'qtable.npz'}, {args.out / 'curve.csv'}, {args.out / 'curve.png'}")
     if args.eval_pairs > 0:
         report = {}
