@@ -20,9 +20,10 @@ RUN apt-get update \
  && rosdep install --from-paths src --ignore-src --rosdistro jazzy -y \
  && apt-get install -y --no-install-recommends python3-pip \
  && rm -rf /var/lib/apt/lists/*
-# no rosdep keys: gymnasium (only hazard_sim.env needs it) and mcap (demo --record)
+# from PyPI: gymnasium (only hazard_sim.env needs it), mcap (demo --record) and numba (the
+# training kernel; Ubuntu's python3-numba is older than the kernel was tested with)
 RUN pip3 install --no-cache-dir --break-system-packages 'gymnasium>=1.0,<2' \
-      'mcap>=1.1,<2' 'mcap-ros2-support>=0.5,<1'
+      'mcap>=1.1,<2' 'mcap-ros2-support>=0.5,<1' 'numba>=0.60,<1'
 RUN source /opt/ros/jazzy/setup.bash \
  && colcon build --cmake-args -DBUILD_TESTING=OFF \
  && rm -rf build log

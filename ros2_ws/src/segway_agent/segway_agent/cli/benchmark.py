@@ -46,7 +46,6 @@ from hazard_sim.scenario import arg_type
 from ..backends import BACKENDS, TaskFailed, make_backend
 from ..evaluation import evaluate
 from ..policies import ALIASES, DEFAULT_MEMORY, LearnedPolicy, make_policy
-from ..learners import LearnerConfig
 from ..settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from ..training import DEFAULT_LEARNER, TrainConfig, train
 from .options import (MAX_PAIRS, TRAINING_SKIP, add_kernel_argument, add_learner_arguments,
