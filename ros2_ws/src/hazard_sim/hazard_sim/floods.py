@@ -159,7 +159,7 @@ class FloodConfig:
         big = np.int32(2**30)
         stencil = cache.get("stencil")
         if stencil is None:
-            stencil = cache["stencil"] = disc_stencil(cap, self.speed)
+            stencil = cache["stencil"] = disc_stencil(cap, float(self.speed or 0.0))
             cache["closed"] = ~open_
         t = np.full((h, w), big, np.int32)
         for cx, cy, born in pings:

@@ -33,22 +33,28 @@ from __future__ import annotations
 import math
 import os
 import time
+from typing import Any
 
 import numpy as np
-
-try:  # numba is a dependency (requirements.txt); the Python path still works without it
-    import numba
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
-
-    def njit(*args, **kwargs):
-        return (lambda f: f) if not args or not callable(args[0]) else args[0]
 
 from hazard_sim.floods import NEVER, disc_stencil
 from hazard_sim.grid import HAZARD as HAZARD_CODE
 from hazard_sim.sensors import ObservationStation
 from hazard_sim.world import ACTIONS
+
+numba: Any
+try:  # numba is a dependency (requirements.txt); the Python path still works without it
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
+
+
+def njit(*args, **kwargs):
+    """Compile with numba's ``njit`` (where numba is missing: the function as it is)."""
+    if numba is not None:
+        return numba.njit(*args, **kwargs)
+    return (lambda f: f) if not args or not callable(args[0]) else args[0]
+
 
 _U32 = 0xFFFFFFFF
 _EMPTY = -1
@@ -95,7 +101,7 @@ def set_mt_state(rng, mt: np.ndarray) -> None:
 
 @njit(cache=True)
 def _mt_twist(mt):
-    """CPython's genrand_uint32 refill (``_randommodule.c``), without modulo in the loops."""
+    """Refill the state as CPython's genrand_uint32 does (``_randommodule.c``), no modulo."""
     for kk in range(227):
         y = (mt[kk] & 0x80000000) | (mt[kk + 1] & 0x7FFFFFFF)
         mt[kk] = mt[kk + 397] ^ (y >> 1) ^ (0x9908B0DF if y & 1 else 0)
@@ -123,7 +129,7 @@ def _mt_u32(mt):
 
 @njit(cache=True)
 def _rand(mt):
-    """CPython's ``random()``: ``(a * 2**26 + b) / 2**53`` from two 32-bit outputs."""
+    """Draw as CPython's ``random()``: ``(a * 2**26 + b) / 2**53`` from two 32-bit outputs."""
     a = _mt_u32(mt) >> 5
     b = _mt_u32(mt) >> 6
     return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0)
@@ -255,13 +261,13 @@ class KernelTables:
     @classmethod
     def from_learner(cls, learner, key_width: int) -> "KernelTables":
         nt, nl = learner.n_tables, learner.n_levels
-        per_level = []
+        per_level: list[list] = []
         for lv in range(nl):
-            keys: dict = {}
+            seen: dict = {}
             for x in range(nt):
                 for k in learner.tables[lv * nt + x]:
-                    keys.setdefault(k, None)
-            per_level.append(list(keys))
+                    seen.setdefault(k, None)
+            per_level.append(list(seen))
         total = sum(len(k) for k in per_level)
         kt = cls(nt, learner.n_actions, key_width, learner.config.q_init, capacity=total + 64)
         e = 0
@@ -1060,8 +1066,9 @@ class TrainSession:
         self.lcfg = np.array([c.alpha, c.gamma, c.q_init, float(c.bounded),
                               float(c.update_rule == "random"), c.epsilon.decay, c.epsilon.floor],
                              np.float64)
-        self.lstate = np.array([learner.epsilon, learner.decays, learner.episodes,
-                                learner.updates, learner._next_table], np.float64)
+        st = learner.get_state()
+        self.lstate = np.array([st["epsilon"], st["decays"], st["episodes"], st["updates"],
+                                st["next_table"]], np.float64)
         self._synced = True
         # the pairs (and flood E's pings) are drawn in the kernel when numba's draws are NumPy's
         self.can_draw = (pairs is not None and not self.wa.fresh and draws_match()
@@ -1128,10 +1135,11 @@ class TrainSession:
     def sync_state(self) -> None:
         """Write epsilon, the counters and the RNG state back into the learner (not the
         tables: :func:`~segway_agent.qtable.save_learner` takes them as ``tables=``)."""
-        lr, st = self.learner, self.lstate
-        set_mt_state(lr.rng, self.mt)
-        lr.epsilon = float(st[0])
-        lr.decays, lr.episodes, lr.updates, lr._next_table = (int(v) for v in st[1:5])
+        st = self.lstate
+        self.learner.set_state({"epsilon": float(st[0]), "decays": int(st[1]),
+                                "episodes": int(st[2]), "updates": int(st[3]),
+                                "next_table": int(st[4]),
+                                "rng": [3, [int(v) for v in self.mt], None]})
 
     def sync(self, lazy: bool = False) -> None:
         """Write everything back, the tables as the learner's dicts included (``lazy``: when the

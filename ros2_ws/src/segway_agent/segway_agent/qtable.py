@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_sim.fileio import atomic_write_bytes
+from hazard_sim.fileio import atomic_write_bytes, signals_deferred
 from hazard_sim.scenario import check as scenario_check
 from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS
@@ -67,7 +67,12 @@ def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: 
 
     ``tables``: the compiled kernel's :class:`~segway_agent.kernel.KernelTables` holding the
     learner's tables (its counters and RNG state are the learner's); the file is the same as
-    for the learner with those tables as dicts."""
+    for the learner with those tables as dicts. Ctrl-C and SIGTERM wait until it is written."""
+    with signals_deferred():
+        return _save(learner, path, observation, training, tables)
+
+
+def _save(learner, path, observation, training, tables) -> Path:
     arrays: dict[str, np.ndarray] = {}
     if tables is not None:
         key_kind = "bytes"
