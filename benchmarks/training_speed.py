@@ -33,6 +33,7 @@ import numpy as np
 
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.scenario import Scenario
+from engine_speed import minigrid_rate  # this folder's engine benchmark: the same measurement
 from segway_agent import kernel
 from segway_agent.settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from segway_agent.training import TrainConfig, train
@@ -48,20 +49,6 @@ def train_rate(size: int, flood: str, iterations: int, on: bool, learner: str = 
     res = train(cfg, progress=False, kernel=on)
     dt = time.perf_counter() - t0
     return res.learner.updates / dt, res.learner.updates, dt
-
-
-def minigrid_rate(size: int, steps: int) -> float | None:
-    try:
-        from minigrid.envs import EmptyEnv
-    except ImportError:
-        return None
-    env = EmptyEnv(size=size, max_steps=10**9)
-    env.reset(seed=0)
-    acts = np.random.default_rng(0).integers(0, 3, steps).tolist()
-    t0 = time.perf_counter()
-    for a in acts:
-        env.step(a)
-    return steps / (time.perf_counter() - t0)
 
 
 def compile_cost() -> tuple[float, float]:
