@@ -6,25 +6,31 @@ reference; the kernel runs the same arithmetic on the same random numbers in the
 a seeded run gives the same Q-tables entry for entry, the same curves and the same results
 (``tests/test_kernel.py`` compares them on every flood type and both learners).
 
-What one kernel call does (:func:`train_episodes`): for each episode of one training iteration
-(one episode per map), the engine step (move rule, flooding by the arrival field, status,
-rewards with the progress / potential terms), the sensors and the observation key (window
-codes, sonar, station vector), its back-off keys (:func:`hazard_sim.sensors.key_abstraction`),
-epsilon-greedy on ``QA + QB`` (or ``Q``), and the Double-Q (or Q) update at every level. The
-random numbers are CPython's: the kernel carries the learner's ``random.Random`` state (MT19937,
-624 words and an index) and draws ``random()`` exactly as CPython does (two 32-bit outputs,
-53 bits). What is drawn with NumPy (the training pairs, flood E's pings) stays in Python, in the
-reference's order; flood E's discs are stamped in the kernel from those pings.
+What one kernel call does (:func:`_train_episodes`, driven by :class:`TrainSession`): for a
+chunk of training episodes (one per map per iteration), the engine step (move rule, flooding by
+the arrival field, status, rewards with the progress / potential terms), the sensors and the
+observation key (window codes, sonar, station vector), its back-off keys
+(:func:`hazard_sim.sensors.key_abstraction`), epsilon-greedy on ``QA + QB`` (or ``Q``), and the
+Double-Q (or Q) update at every level. The learner's random numbers are CPython's: the kernel
+carries the learner's ``random.Random`` state (MT19937, 624 words and an index) and draws
+``random()`` exactly as CPython does (two 32-bit outputs, 53 bits). What the reference draws
+with NumPy (the training pairs, flood E's pings) the kernel draws from the same ``Generator``
+in the same order, with numba's implementation of its methods; :func:`draws_match` checks once
+per process that they give NumPy's numbers, and if not, Python draws them and passes them in.
+Flood E's discs are stamped lazily (a ping only once its birth tick is near) into a per-map
+working field and undone after the episode. :func:`_eval_episodes` plays the greedy episodes
+of :class:`~segway_agent.policies.LearnedPolicy`, its loop-breaking memory included.
 
-Tables (:class:`KernelTables`): one open-addressing hash (linear probing, FNV-1a of the level
-and the key bytes) over ``(level, key)`` entries; per entry and estimator a row of ``n_actions``
-values and an "in this estimator's table" flag, as the reference's per-level dicts. They grow
-by doubling (load factor at most 1/2), are converted to and from a learner's dicts, and are
-saved in the same Q-table file format (:func:`.qtable.save_learner`).
+Tables (:class:`KernelTables`): one open-addressing hash (linear probing; a multiply-xor hash
+of the level and the key's 64-bit words) over ``(level, key)`` entries; per entry and estimator
+a row of ``n_actions`` values and an "in this estimator's table" flag, as the reference's
+per-level dicts. They grow by doubling (load factor at most 1/2), are converted to and from a
+learner's dicts (lazily: a learner trained here builds its dicts when they are first read), and
+are saved in the same Q-table file format (:func:`.qtable.save_learner` with ``tables=``).
 
 Switch: ``HAZARD_KERNEL=0`` in the environment (or ``--no-kernel`` on ``train`` /
 ``evaluate`` / ``benchmark``) uses the Python loops. The first call compiles the kernel
-(tens of seconds) and caches the machine code on disk (numba's ``cache=True``: ``__pycache__``
+(13-16 s here) and caches the machine code on disk (numba's ``cache=True``: ``__pycache__``
 beside this file, or ``NUMBA_CACHE_DIR``); :func:`warm_up` reports which happened.
 """
 
