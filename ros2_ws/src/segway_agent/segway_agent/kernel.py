@@ -62,7 +62,6 @@ def njit(*args, **kwargs):
     return (lambda f: f) if not args or not callable(args[0]) else args[0]
 
 
-_U32 = 0xFFFFFFFF
 _EMPTY = -1
 # what a back-off level's key is (hazard_sim.sensors.key_abstraction)
 LEVEL_NEAR, LEVEL_LAYOUT = 1, 2
@@ -141,13 +140,6 @@ def _rand(mt):
     return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
-def _rand_n(mt, n):
-    for _ in range(n):
-        _rand(mt)
-
-
-# --- the hash table ---------------------------------------------------------------------------
 @njit(cache=True)
 def _hash(level, words, nw):
     """Of ``(level, key)``, the key as ``nw`` 64-bit words (zero-padded): a multiply-xor
