@@ -30,6 +30,8 @@ def main(argv=None) -> int:
     ap.add_argument("--map-file", nargs="+", required=True, type=Path)
     ap.add_argument("--floods", nargs="+", default=["A", "C", "E"])
     ap.add_argument("--policies", nargs="+", default=["insurance", "astar-now", "astar"])
+    ap.add_argument("--qtable", type=Path, nargs="*", default=[],
+                    help="also score these Q-table files (evaluate --qtable, memory 32)")
     ap.add_argument("--pairs", type=int, default=100)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
@@ -37,12 +39,13 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for flood in args.floods:
-            for policy in args.policies:
+            for policy in [*args.policies, *(str(q) for q in args.qtable)]:
                 rates = []
+                which = ["--qtable", policy] if policy not in args.policies else ["--policy", policy]
                 for path in args.map_file:
                     out = Path(tmp) / "ev.json"
-                    subprocess.run([sys.executable, "-m", "segway_agent.cli.evaluate", "--policy",
-                                    policy, "--map-file", str(path), "--flood-type", flood,
+                    subprocess.run([sys.executable, "-m", "segway_agent.cli.evaluate", *which,
+                                    "--map-file", str(path), "--flood-type", flood,
                                     "--pairs", str(args.pairs), "--json", str(out)], check=True,
                                    stdout=subprocess.DEVNULL)
                     rates.append(json.loads(out.read_text())["success_rate"])

@@ -99,6 +99,14 @@ VARIANTS = {
         scenario=dict(flood_type="D", density="dense"), learner=dict(backoff="plan+near")),
     "plan, window 5": dict(scenario=dict(window=5), learner=dict(backoff="plan")),
     "plan+heading, flood A": dict(learner=dict(backoff="plan+heading")),
+    "home+near (the map prior), dense maps, flood E": dict(
+        scenario=dict(home=True, density="dense", flood_type="E", ping_rate=0.2),
+        learner=dict(backoff="home+near")),
+    "home+compass with the station, window 5, no shaping, flood D": dict(
+        scenario=dict(home=True, station=True, window=5, flood_type="D", reward_progress=0.0),
+        learner=dict(backoff="home+compass")),
+    "home, exact key too, flood C": dict(scenario=dict(home=True, flood_type="C"),
+                                         learner=dict(backoff="home")),
     "route, sonar range 3, odd window": dict(
         scenario=dict(window=7, sonar_range=3), learner=dict(backoff="route")),
     "q_init, fast decay, blocked penalty": dict(
@@ -189,7 +197,8 @@ def test_every_setting_has_a_parity_case_or_a_stated_exclusion():
 
     values: dict[str, set] = {}
     for cfg in _parity_cases():
-        seen = {**cfg.scenario.to_dict(), **kernel.settings_of(cfg.learner_config),
+        # every field (to_dict leaves the later settings out at their defaults)
+        seen = {**kernel.settings_of(cfg.scenario), **kernel.settings_of(cfg.learner_config),
                 "learner": cfg.learner}
         for k, v in seen.items():
             values.setdefault(k, set()).add(repr(v))

@@ -24,7 +24,8 @@ def flood_config(sc: Scenario) -> FloodConfig:
 
 def sensor_config(sc: Scenario) -> SensorConfig:
     return SensorConfig(window=sc.window, sonar_range=sc.sonar_range, regions=sc.regions,
-                        forecast=sc.forecast, station=sc.station)
+                        forecast=sc.forecast, station=sc.station,
+                        home=sc.home)
 
 
 def reward_config(sc: Scenario) -> Rewards:

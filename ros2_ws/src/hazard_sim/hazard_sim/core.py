@@ -56,7 +56,8 @@ class WorldView(NamedTuple):
     allowed: np.ndarray   # uint8 (P * 8,): allowed[i * 8 + a] is 1 when action a may move from i
     safe: np.ndarray      # uint8 (P,): 1 on safe-zone cells
     sonar: np.ndarray     # uint8 (height * width * 4,): per map cell, N E S W ranges [cells]
-    zone: np.ndarray      # float64 (P,): free-path distance [moves] to the safe zone (shaping)
+    zone: np.ndarray      # float64 (P,): free-path distance [moves] to the safe zone, water
+    #                       ignored (empty unless ``shaping`` or ``home``)
     shaping: bool         # whether the reward reads ``zone`` (progress or potential != 0)
     rewards: RewardTerms  # the reward per event
     steps: np.ndarray     # int64 (8,): padded-index change per action
@@ -68,6 +69,7 @@ class WorldView(NamedTuple):
     forecast: int         # station forecast horizon [ticks]
     use_station: bool     # the station vector is part of the observation key
     onset: int            # the flood's calm ticks after reset [ticks]
+    home: bool            # the map prior (:func:`home_plan`) is part of the observation key
 
 
 def move(allowed, steps, i: int, a: int):
@@ -119,3 +121,74 @@ def reward(rw: RewardTerms, status: int, blocked, shaping, d0: float, d1: float)
     if status == TIMED_OUT:
         r = r + rw.timeout
     return r + sh
+
+
+# home_plan's move order: the four orthogonal moves first, then the diagonals (action numbers)
+HOME_ORDER = (0, 2, 4, 6, 1, 3, 5, 7)
+_DX = (0, 1, 1, 1, 0, -1, -1, -1)  # hazard_sim.gridgraph.ACTIONS
+_DY = (-1, -1, 0, 1, 1, 1, 0, -1)
+NO_WAY = 8  # home_plan's first move when no cell of the window is nearer home
+HOME_GAIN_CAP = 15  # home_plan's gain is capped here [moves]
+
+
+def home_plan(win, zone, z0: int, zs: int, n: int):
+    """The map prior of the observation: which way home is, on the robot's static map, through
+    what it sees now.
+
+    A breadth-first search inside the ``n x n`` proximity window, from the robot (window cell
+    ``(c, c)``, ``c = n // 2``) over free cells (code 0 in ``win``, row-major, north first;
+    obstacles and water block; a diagonal move is refused when both orthogonal cells it passes
+    are not free), to the reached cell with the smallest ``zone`` value: the free-path distance
+    [moves] to the safe zone on the static map (water ignored; the robot's map, not its
+    sensors), ties to the fewest moves, then the search order (``HOME_ORDER``). Window cell
+    ``(r, col)``'s distance is ``zone[z0 + r * zs + col]``.
+
+    Returns ``(first move, gain)``: the action (0-7) of the path's first step and how many moves
+    nearer the safe zone its end is (``zone`` at the robot minus at the target, capped at
+    ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. On an open map the
+    first move is the static shortest path's; where water stands on it, the way round it that
+    the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy arrays
+    (the compiled kernel compiles this very function)."""
+    c = n // 2
+    nn = n * n
+    start = c * n + c
+    dist = np.full(nn, -1, np.int64)
+    first = np.full(nn, NO_WAY, np.int64)
+    queue = np.empty(nn, np.int64)
+    dist[start] = 0
+    queue[0] = start
+    tail = 1
+    best = start
+    zbest = zone[z0 + c * zs + c]
+    z_here = zbest
+    dbest = 0
+    q = 0
+    while q < tail:
+        cur = queue[q]
+        q += 1
+        cy = cur // n
+        cx = cur - cy * n
+        zc = zone[z0 + cy * zs + cx]
+        if zc < zbest or (zc == zbest and dist[cur] < dbest):
+            best, zbest, dbest = cur, zc, dist[cur]
+        for o in range(8):
+            a = HOME_ORDER[o]
+            dx = _DX[a]
+            dy = _DY[a]
+            x = cx + dx
+            y = cy + dy
+            if x < 0 or x >= n or y < 0 or y >= n:
+                continue
+            j = y * n + x
+            if dist[j] >= 0 or win[j] != 0:
+                continue
+            if dx != 0 and dy != 0 and win[cy * n + x] != 0 and win[y * n + cx] != 0:
+                continue
+            dist[j] = dist[cur] + 1
+            first[j] = a if cur == start else first[cur]
+            queue[tail] = j
+            tail += 1
+    if best == start:
+        return NO_WAY, 0
+    gain = z_here - zbest
+    return int(first[best]), int(min(gain, HOME_GAIN_CAP))

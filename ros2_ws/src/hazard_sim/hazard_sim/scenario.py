@@ -35,7 +35,7 @@ EDGES = ("right", "left", "top", "bottom")
 MAP_EDGES = ("west", "east", "north", "south")  # a map file's safe and start bands
 # settings added after results were cached: left out of to_dict() at their defaults, so a
 # configuration's record (and every cached result's signature) stays what it was
-LATER_SETTINGS = ("safe_edge", "start_edge")
+LATER_SETTINGS = ("safe_edge", "start_edge", "home")
 SPREADS = ("euclidean", "geodesic")
 DENSITY_NAMES = ("sparse", "dense")
 GROUPS = ("map", "flood", "sensors", "episode", "rewards")
@@ -170,6 +170,10 @@ class Scenario:
     station: bool = _s(False, "the observation station's region vector is part of the robot's "
                        "key (default false: the report's E = (F, S), proximity window and sonar "
                        "only; true: the project's addition, the station vector too)", "sensors")
+    home: bool = _s(False, "the map prior is part of the robot's key: the first move and gain "
+                    "of the way home through the proximity window on the robot's static map "
+                    "(hazard_sim.core.home_plan; default false: the report's E = (F, S); true: "
+                    "the shipped Insurance policy's key, the project's addition)", "sensors")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")

@@ -49,6 +49,7 @@ class SensorConfig:
     regions: int = SETTINGS["regions"].default
     forecast: int = SETTINGS["forecast"].default
     station: bool = SETTINGS["station"].default
+    home: bool = SETTINGS["home"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):  # ranges: hazard_sim.scenario
@@ -57,12 +58,16 @@ class SensorConfig:
     @property
     def key_size(self) -> int:
         """Length [bytes] of the observation key: window cells + 4 sonar (+ k*k regions when
-        ``station``)."""
-        return self.window ** 2 + 4 + (self.regions ** 2 if self.station else 0)
+        ``station``, + 2 map-prior bytes when ``home``)."""
+        return self.window ** 2 + 4 + (self.regions ** 2 if self.station else 0) + \
+            (2 if self.home else 0)
 
     def to_dict(self) -> dict:
+        """The fields as plain data; ``home`` only when true (files before it stay as they
+        were, and read as false)."""
         return {f.name: (bool(v) if isinstance(v, bool) else int(v))
-                for f in fields(self) for v in [getattr(self, f.name)]}
+                for f in fields(self) for v in [getattr(self, f.name)]
+                if f.name != "home" or v}
 
     @classmethod
     def from_dict(cls, data: dict) -> "SensorConfig":
@@ -161,7 +166,8 @@ def observation_key(proximity, sonar, station=b"") -> bytes:
 
 KEY_LEVELS = ("near", "layout", "route")
 KEY_LEVEL_CHOICES = ("near", "layout", "layout+near", "route", "route+near", "plan", "plan+near",
-                     "plan+heading")
+                     "plan+heading", "home", "home+near", "home+compass")
+HOME_LEVELS = ("home", "home+near", "home+compass")  # need the map prior (``SensorConfig.home``)
 
 
 def west_plan(win: bytes, n: int) -> tuple[int, int]:
@@ -239,13 +245,25 @@ def key_abstraction(levels: str, cfg: SensorConfig):
       neighbours (bit ``a`` set when the neighbour in action ``a``'s direction holds water).
       4 bytes.
 
-    ``levels`` may also be ``route``, ``route+near``, ``plan``, ``plan+near`` or
-    ``plan+heading``. Returns ``f(key) -> tuple of bytes``, one per level, finest first.
+    * ``home`` (needs ``cfg.home``: the key's last two bytes are the map prior,
+      :func:`hazard_sim.core.home_plan`): ``near``, plus the map prior (the first move of the
+      way home through the window on the static map, and its gain [moves]), plus the
+      sonar-bin byte of ``route``. 13 bytes for ``n >= 3``.
+
+    * ``compass`` (after ``home`` only): the map prior, the water-directions byte and the
+      wet-neighbours byte of ``heading``. 4 bytes.
+
+    ``levels`` may also be ``route``, ``route+near``, ``plan``, ``plan+near``,
+    ``plan+heading``, ``home``, ``home+near`` or ``home+compass``. Returns
+    ``f(key) -> tuple of bytes``, one per level, finest first.
     """
     names = levels.split("+")
     if levels not in KEY_LEVEL_CHOICES:
         raise ValueError(f"key levels must be one of {', '.join(KEY_LEVEL_CHOICES)}, "
                          f"got {levels!r}")
+    if levels in HOME_LEVELS and not cfg.home:
+        raise ValueError(f"key levels {levels!r} read the map prior: they need the sensor "
+                         f"setting home true")
     n = cfg.window
     c = n // 2
     nn = n * n
@@ -306,6 +324,28 @@ def key_abstraction(levels: str, cfg: SensorConfig):
                 wet |= 1 << a
         return bytes((fa, prog, near(k)[-1], wet))
 
+    def home(k: bytes) -> bytes:
+        s0, s1, s2, s3 = (bins[v] for v in k[nn:nn + 4])
+        return near(k) + k[-2:] + byte[s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)]
+
+    def compass(k: bytes) -> bytes:
+        win = k[:nn]
+        wet = 0
+        for a, j in ring:
+            if win[j] == 2:
+                wet |= 1 << a
+        return k[-2:] + bytes((near(k)[-1], wet))
+
+    if names == ["home"]:
+        return lambda k: (home(k),)
+    if names == ["home", "near"]:
+        def home_near(k: bytes) -> tuple:
+            return (home(k), near(k))
+        return home_near
+    if names == ["home", "compass"]:
+        def home_compass(k: bytes) -> tuple:
+            return (home(k), compass(k))
+        return home_compass
     if names == ["plan", "heading"]:
         def plan_heading(k: bytes) -> tuple:
             return (plan(k), heading(k))

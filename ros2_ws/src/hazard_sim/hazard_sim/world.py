@@ -139,6 +139,43 @@ def _zone_distance(obstacles: bytes, safe: bytes, shape: tuple[int, int]) -> np.
     return d
 
 
+@lru_cache(maxsize=64)
+def _padded_zone(obstacles: bytes, safe: bytes, shape: tuple[int, int], pad: int):
+    """:func:`zone_distance` on the padded grid (``hazard_sim.core``), as a read-only array and
+    a list: padding, and cut-off cells (``inf``), read as far away (``UNREACHABLE_DISTANCE x
+    (w + h)``), not infinitely, so the reward stays finite and the map prior never heads there."""
+    h, w = shape
+    far = float(UNREACHABLE_DISTANCE * (w + h))
+    zd = np.full((h + 2 * pad, w + 2 * pad), far)
+    zd[pad:pad + h, pad:pad + w] = np.minimum(_zone_distance(obstacles, safe, shape), far)
+    zd = zd.ravel()
+    zd.setflags(write=False)
+    return zd, zd.tolist()
+
+
+def map_prior(obstacles: np.ndarray, safe: np.ndarray, window: np.ndarray, cell) -> bytes:
+    """The map prior's two key bytes (:func:`hazard_sim.core.home_plan`) of a robot at ``cell``
+    ``(x, y)`` that sees the ``n x n`` proximity ``window`` (codes, the robot at
+    ``[n//2, n//2]``), on the static map ``obstacles`` / ``safe`` (``bool (h, w)``): what
+    :meth:`HazardWorld.key` appends with ``sensors.home``, from what a ROS agent holds (its
+    map, safe zone, pose and proximity message) instead of a world."""
+    obstacles, safe = np.asarray(obstacles, bool), np.asarray(safe, bool)
+    window = np.asarray(window, np.uint8)
+    n = window.shape[0]
+    if window.shape != (n, n) or obstacles.shape != safe.shape:
+        raise ValueError(f"map_prior: a square window and equal map layers, got window "
+                         f"{window.shape}, obstacles {obstacles.shape}, safe {safe.shape}")
+    h, w = obstacles.shape
+    x, y = (int(v) for v in cell)
+    if not (0 <= x < w and 0 <= y < h):
+        raise ValueError(f"map_prior: cell {(x, y)} is off the {w}x{h} map")
+    p = n + 1  # the world's padding
+    _, zone = _padded_zone(obstacles.tobytes(), safe.tobytes(), (h, w), p)
+    W = w + 2 * p
+    r, c = y + p - n // 2, x + p - n // 2
+    return bytes(core.home_plan(window.tobytes(), zone, r * W + c, W, n))
+
+
 class HazardWorld:
     """The simulation core: a map, a flood, the agent and its sensors. No ROS, no Gymnasium.
 
@@ -189,12 +226,11 @@ class HazardWorld:
         self._use_station = self.sensors.station
         self._start_cells = self._default_start_cells()
         self._zone_dist: list[float] | None = None
-        if self.rewards.progress or self.rewards.potential:
-            zd = np.full(static.shape, 0.0)
-            # cut-off cells (inf) read as far away, not infinitely: the reward stays finite
-            zd[p:p + h, p:p + w] = np.minimum(zone_distance(gmap), UNREACHABLE_DISTANCE * (w + h))
-            self._zone = zd.ravel()
-            self._zone_dist = self._zone.tolist()
+        self._shaping = bool(self.rewards.progress or self.rewards.potential)
+        self._home = bool(self.sensors.home)
+        if self._shaping or self._home:
+            self._zone, self._zone_dist = _padded_zone(gmap.obstacles.tobytes(),
+                                                       gmap.safe.tobytes(), gmap.shape, p)
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
         self.tick = 0
@@ -284,20 +320,21 @@ class HazardWorld:
             for r, (r0, r1) in enumerate(region_bounds(h, k)):
                 for c, (c0, c1) in enumerate(region_bounds(w, k)):
                     region[p + r0:p + r1, p + c0:p + c1] = r * k + c
-            shaping = self._zone_dist is not None
+            shaping = self._shaping
+            zone = self._zone if self._zone_dist is not None else np.zeros(0, np.float64)
             self._view = core.WorldView(
                 width=w, height=h, W=self._W, pad=p, window=self._n, half=self._half,
                 static=self._static_code.reshape(-1),
                 allowed=np.frombuffer(self._allowed, np.uint8),
                 safe=np.frombuffer(self._safe, np.uint8), sonar=self._sonar.reshape(-1),
-                zone=self._zone if shaping else np.zeros(0, np.float64), shaping=shaping,
+                zone=zone, shaping=shaping,
                 rewards=self._terms,
                 steps=np.array(self._steps, np.int64),
                 dx=np.array([m[0] for m in self._moves], np.int64),
                 dy=np.array([m[1] for m in self._moves], np.int64),
                 max_steps=int(self.max_steps), region=region.reshape(-1), regions=k * k,
                 forecast=int(self.station.forecast), use_station=bool(self._use_station),
-                onset=int(self.flood.onset))
+                onset=int(self.flood.onset), home=self._home)
         return self._view
 
     def _prepare_field(self, arrival: np.ndarray) -> None:
@@ -367,7 +404,7 @@ class HazardWorld:
         self.advance()
         st = self.status
         zd = self._zone_dist
-        if zd is None:
+        if not self._shaping:
             r = core.reward(self._terms, st, self.blocked_last, False, 0.0, 0.0)
         else:
             r = core.reward(self._terms, st, self.blocked_last, True, zd[i0], zd[self._i])
@@ -392,15 +429,28 @@ class HazardWorld:
         """The partial observation E = (F, S, station) as compact bytes, for tabular learners:
         ``n*n`` window codes, 4 sonar ranges, ``k*k`` region codes (``sensors.key_size``);
         equal to ``sensors.observation_key(proximity(), sonar(), station_vector())``. With
-        ``sensors.station`` false, the report's E = (F, S): no region codes."""
+        ``sensors.station`` false, the report's E = (F, S): no region codes. With
+        ``sensors.home``, 2 more bytes: the map prior, :meth:`home_plan`."""
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
-        if not self._use_station:
-            return (self._code[r:r + self._n, c:c + self._n].tobytes()
-                    + self._sonar_bytes[self._y * self.map.width + self._x])
-        return (self._code[r:r + self._n, c:c + self._n].tobytes()
-                + self._sonar_bytes[self._y * self.map.width + self._x]
-                + self.station.vector_bytes(self.tick))
+        win = self._code[r:r + self._n, c:c + self._n].tobytes()
+        k = win + self._sonar_bytes[self._y * self.map.width + self._x]
+        if self._use_station:
+            k += self.station.vector_bytes(self.tick)
+        if self._home:
+            k += bytes(core.home_plan(win, self._zone_dist, r * self._W + c, self._W, self._n))
+        return k
+
+    def home_plan(self) -> tuple[int, int]:
+        """The map prior at the robot now (:func:`hazard_sim.core.home_plan`): ``(first move,
+        gain [moves])`` of the way home through the proximity window on the static map.
+        Needs ``sensors.home`` or a shaping reward (the zone distances)."""
+        if self._zone_dist is None:
+            raise ValueError("home_plan needs the zone distances: sensors.home or a shaping reward")
+        r = self._y + self._pad - self._half
+        c = self._x + self._pad - self._half
+        win = self._code[r:r + self._n, c:c + self._n].tobytes()
+        return core.home_plan(win, self._zone_dist, r * self._W + c, self._W, self._n)
 
     def hazard_mask(self) -> np.ndarray:
         """``bool (h, w)``: cells that are hazard now."""

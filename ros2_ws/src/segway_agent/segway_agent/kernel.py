@@ -73,12 +73,15 @@ def njit(*args, **kwargs):
 
 _EMPTY = -1
 # what a back-off level's key is (hazard_sim.sensors.key_abstraction)
-LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING = 1, 2, 3, 4, 5
+LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = \
+    1, 2, 3, 4, 5, 6, 7
 _LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
                 "layout+near": (LEVEL_LAYOUT, LEVEL_NEAR), "route": (LEVEL_ROUTE,),
                 "route+near": (LEVEL_ROUTE, LEVEL_NEAR), "plan": (LEVEL_PLAN,),
                 "plan+near": (LEVEL_PLAN, LEVEL_NEAR),
-                "plan+heading": (LEVEL_PLAN, LEVEL_HEADING)}
+                "plan+heading": (LEVEL_PLAN, LEVEL_HEADING), "home": (LEVEL_HOME,),
+                "home+near": (LEVEL_HOME, LEVEL_NEAR),
+                "home+compass": (LEVEL_HOME, LEVEL_COMPASS)}
 _MOVE_DX = np.array([0, 1, 1, 1, 0, -1, -1, -1], np.int64)  # hazard_sim.gridgraph.ACTIONS
 _MOVE_DY = np.array([-1, -1, 0, 1, 1, 1, 0, -1], np.int64)
 _PLAN_ORDER = np.array(PLAN_ORDER, np.int64)
@@ -105,7 +108,8 @@ ANY = None
 WORLD_SETTINGS: dict[str, tuple | None] = {
     **{"flood." + n: ANY for n in ("kind", "speed", "onset", "edge", "ping_rate", "max_radius",
                                    "spread")},
-    **{"sensors." + n: ANY for n in ("window", "sonar_range", "regions", "forecast", "station")},
+    **{"sensors." + n: ANY for n in ("window", "sonar_range", "regions", "forecast", "station",
+                                     "home")},
     **{"rewards." + n: ANY for n in ("success", "failure", "step", "blocked", "timeout",
                                      "progress", "potential", "potential_gamma")},
     "max_steps": ANY,
@@ -384,7 +388,7 @@ class CellWorlds(NamedTuple):
     allowed: np.ndarray   # uint8 (maps, P * 8)
     safe: np.ndarray      # uint8 (maps, P)
     sonar: np.ndarray     # uint8 (maps, h * w * 4)
-    zone: np.ndarray      # float64 (maps, P), or (maps, 1) without shaping
+    zone: np.ndarray      # float64 (maps, P), or (maps, 1) without shaping or the map prior
     work: np.ndarray      # int32 (maps, P): flood E's stamped working fields (kept clean)
     first: np.ndarray     # int64 (maps, k*k): per map the station's first arrivals [ticks]
     region: np.ndarray    # int64 (P,): station region per padded cell (-1: none)
@@ -409,6 +413,7 @@ class CellWorlds(NamedTuple):
     max_steps: int
     nA: int               # actions
     onset: int
+    home: bool            # the map prior (hazard_sim.core.home_plan) ends the key
 
 
 class Episodes(NamedTuple):
@@ -533,14 +538,15 @@ class WorldArrays:
             allowed=np.stack([v.allowed for v in views]).astype(np.uint8),
             safe=np.stack([v.safe for v in views]).astype(np.uint8),
             sonar=np.stack([v.sonar for v in views]).astype(np.uint8),
-            zone=(np.stack([v.zone for v in views]).astype(np.float64) if v0.shaping
+            zone=(np.stack([v.zone for v in views]).astype(np.float64) if v0.zone.size
                   else np.zeros((m, 1), np.float64)),
             work=work, first=first, region=v0.region, stencil=stencil, spans=spans,
             steps=v0.steps, dx=v0.dx, dy=v0.dy, rewards=v0.rewards, shaping=bool(v0.shaping),
             stamp=bool(stamp), fresh=bool(self.fresh), width=int(w), height=int(h), W=int(v0.W),
             pad=int(v0.pad), n=int(v0.window), half=int(v0.half),
             use_station=bool(v0.use_station), kk=int(kk), forecast=int(v0.forecast),
-            max_steps=int(v0.max_steps), nA=len(ACTIONS), onset=int(v0.onset))
+            max_steps=int(v0.max_steps), nA=len(ACTIONS), onset=int(v0.onset),
+            home=bool(v0.home))
 
     def _padded(self, field, fill=NEVER):
         p = self.pad
@@ -668,11 +674,13 @@ def _first_arrivals(field, region, out):
 
 @njit(cache=True)
 def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, use_station, kk,
-              forecast, wet):
+              forecast, wet, zone, home):
     """The observation key (``HazardWorld.key``) into ``buf``; its length. A cell reads hazard
     (2) once its arrival tick has come (water only enters free cells, code 0, so the code is
     ``static | 2``). Bit ``r`` of ``wet[0]`` / bit ``c`` of ``wet[1]``: whether window row ``r``
-    / column ``c`` holds hazard (for the back-off keys' water directions)."""
+    / column ``c`` holds hazard (for the back-off keys' water directions). With ``home``, the
+    map prior ends the key: :func:`hazard_sim.core.home_plan` of the window just written and
+    the map's padded ``zone`` distances."""
     r0 = i - half * W - half
     L = 0
     rows = np.uint64(0)
@@ -704,6 +712,11 @@ def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, us
             fa = first[g]
             buf[L] = (1 if fa <= tick else 0) + (1 if fa <= tick + forecast else 0)
             L += 1
+    if home:
+        a, g = _home_plan(buf, zone, r0, W, n)
+        buf[L] = a
+        buf[L + 1] = g
+        L += 2
     return L
 
 
@@ -771,13 +784,28 @@ def _water_dirs(wet, c):
     return north | (east << 1) | (south << 2) | (west << 3)
 
 
+_home_plan = njit(cache=True)(core.home_plan)  # the map prior, the engine's own function
+
+
 @njit(cache=True)
-def _level_key(kind, src, n, out, wet):
-    """Back-off key of kind ``kind`` (near / layout / route) of the exact key ``src`` (window
-    ``src[:n*n]``, then the 4 sonar ranges) into ``out``
+def _level_key(kind, src, n, out, wet, hoff):
+    """Back-off key of kind ``kind`` of the exact key ``src`` (window ``src[:n*n]``, then the 4
+    sonar ranges; with the map prior, its two bytes at ``src[hoff:hoff + 2]``) into ``out``
     (:func:`hazard_sim.sensors.key_abstraction`)."""
     c = n // 2
     L = 0
+    if kind == LEVEL_COMPASS:
+        out[0] = src[hoff]
+        out[1] = src[hoff + 1]
+        out[2] = _water_dirs(wet, c)
+        ring = 0
+        for a in range(8):
+            x = c + _MOVE_DX[a]
+            y = c + _MOVE_DY[a]
+            if 0 <= x < n and 0 <= y < n and src[y * n + x] == HAZARD_CODE:
+                ring |= 1 << a
+        out[3] = ring
+        return 4
     if kind == LEVEL_HEADING:
         fa, prog = _west_plan(src, n)
         out[0] = fa
@@ -810,6 +838,13 @@ def _level_key(kind, src, n, out, wet):
         out[L + 2] = (_sonar_bin(src[nn]) | (_sonar_bin(src[nn + 1]) << 2)
                       | (_sonar_bin(src[nn + 2]) << 4) | (_sonar_bin(src[nn + 3]) << 6))
         L += 3
+    if kind == LEVEL_HOME:
+        out[L] = src[hoff]
+        out[L + 1] = src[hoff + 1]
+        nn = n * n
+        out[L + 2] = (_sonar_bin(src[nn]) | (_sonar_bin(src[nn + 1]) << 2)
+                      | (_sonar_bin(src[nn + 2]) << 4) | (_sonar_bin(src[nn + 3]) << 6))
+        L += 3
     if kind == LEVEL_ROUTE:
         rows = 0
         for i in range(7):  # window rows c-3 .. c+3 free west of the agent's column
@@ -833,9 +868,10 @@ def _level_key(kind, src, n, out, wet):
 
 @njit(cache=True)
 def _levels(kinds, kbuf, klen, n, wet):
-    """Fill the back-off keys (rows 1..) from the exact key in row 0."""
+    """Fill the back-off keys (rows 1..) from the exact key in row 0 (the map prior, when the
+    key has one, is its last two bytes)."""
     for lv in range(1, kinds.shape[0] + 1):
-        klen[lv] = _level_key(kinds[lv - 1], kbuf[0], n, kbuf[lv], wet)
+        klen[lv] = _level_key(kinds[lv - 1], kbuf[0], n, kbuf[lv], wet, klen[0] - 2)
 
 
 @njit(cache=True)
@@ -1006,7 +1042,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
         sta, allo, saf, zon, son = cw.static[m], cw.allowed[m], cw.safe[m], cw.zone[m], \
             cw.sonar[m]
         klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
-                            use_station, kk, forecast, wet)
+                            use_station, kk, forecast, wet, zon, cw.home)
         _levels(kinds, kbuf, klen, n, wet)
         _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
         while True:
@@ -1023,7 +1059,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
             klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                 W, n, half, use_station, kk, forecast, wet)
+                                 W, n, half, use_station, kk, forecast, wet, zon, cw.home)
             _levels(kinds, kbuf2, klen2, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2, kh2)
             # update
@@ -1148,7 +1184,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, mt, out_status, out_ticks, out_broken
         head = 0   # oldest item
         while st[4] == RUNNING:
             klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                W, n, half, use_station, kk, forecast, wet)
+                                W, n, half, use_station, kk, forecast, wet, zon, cw.home)
             _levels(kinds, kbuf, klen, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
             _values(rows, present, nt, ids, nl, q_init, nA, q)

@@ -84,12 +84,12 @@ from dataclasses import asdict, dataclass, field
 from typing import Callable, Hashable, Sequence
 
 from hazard_sim.config import check_known
+from hazard_sim.sensors import KEY_LEVEL_CHOICES
 
 State = Hashable
 UPDATE_RULES = ("random", "alternate")
 # back-off levels for the hazard world's key (what each means: hazard_sim.sensors.key_abstraction)
-BACKOFF = ("none", "near", "layout", "layout+near", "route", "route+near", "plan", "plan+near",
-           "plan+heading")
+BACKOFF = ("none",) + KEY_LEVEL_CHOICES
 
 
 def backoff_levels(backoff: str) -> int:

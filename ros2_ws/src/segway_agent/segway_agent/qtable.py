@@ -302,12 +302,15 @@ def _key_size(obs: dict) -> int | None:
     if "encoding" not in obs or "window" not in obs or "regions" not in obs:
         return None
     station = obs.get("station", True)  # files before the option carry the station
-    return obs["window"] ** 2 + 4 + (obs["regions"] ** 2 if station else 0)
+    home = obs.get("home", False)  # ... and no map prior
+    return obs["window"] ** 2 + 4 + (obs["regions"] ** 2 if station else 0) + (2 if home else 0)
 
 
 def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
     """Raise naming every field where the file's observation configuration differs."""
-    got = {"station": True, **meta.get("observation", {})}  # files before the station option
+    # files before the station option carry the station; files before the map prior lack it
+    got = {"station": True, "home": False, **meta.get("observation", {})}
+    expected = {"home": False, **expected}  # a table with the map prior fits only worlds with it
     diffs = [f"{k}: file has {got.get(k)!r}, expected {v!r}" for k, v in sorted(expected.items())
              if got.get(k) != v]
     if diffs:
@@ -395,7 +398,7 @@ def _load(z, path, expect_observation, expect_learner):
     if config.backoff != "none":  # the back-off levels' keys come from the observation
         try:
             obs = meta["observation"]
-            keys = ("window", "sonar_range", "regions", "forecast", "station")
+            keys = ("window", "sonar_range", "regions", "forecast", "station", "home")
             sensors = SensorConfig.from_dict({k: obs[k] for k in keys if k in obs})
             abstraction = key_abstraction(config.backoff, sensors)
         except (TypeError, ValueError, KeyError) as exc:

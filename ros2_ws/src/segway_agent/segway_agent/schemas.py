@@ -164,6 +164,7 @@ class Observation(BaseModel):
     regions: _setting("regions") = None  # type: ignore[valid-type]
     forecast: _setting("forecast") = None  # type: ignore[valid-type]
     station: StrictBool = None  # type: ignore[assignment]
+    home: StrictBool = None  # type: ignore[assignment]  # missing: no map prior (false)
 
     @model_validator(mode="after")
     def _complete(self):

@@ -27,11 +27,12 @@ from pathlib import Path
 from typing import Callable
 
 from hazard_sim import build
-from hazard_sim.clierrors import SEED, int_range
+from hazard_sim.clierrors import SEED, CliError, int_range
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.generator import STYLES
 from hazard_sim.scenario import Scenario
+from hazard_sim.sensors import HOME_LEVELS
 
 from ..learners import BACKOFF, EpsilonSchedule
 from ..policies import DEFAULT_MEMORY, AStarPolicy, LearnedPolicy, Policy
@@ -69,6 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="epsilon factor per episode")
     t.add_argument("--reward-failure", type=float, default=d.scenario.reward_failure)
     t.add_argument("--reward-progress", type=float, default=d.scenario.reward_progress)
+    t.add_argument("--home", action=argparse.BooleanOptionalAction, default=d.scenario.home,
+                   help="the map prior in the key (hazard_sim.core.home_plan; the home* back-off "
+                        f"levels need it; default {d.scenario.home})")
+    t.add_argument("--window", type=int_range(1, 64), default=d.scenario.window,
+                   help=f"proximity window side [cells] (default {d.scenario.window})")
     t.add_argument("--keep-full", action="store_true", help="also save every level's tables")
     s = sub.add_parser("score", help="score Q-tables (and baselines) on generated maps")
     s.add_argument("--qtable", type=Path, nargs="*", default=[])
@@ -151,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _train(args) -> int:
     d = TransferConfig()
+    if args.backoff in HOME_LEVELS and not args.home:
+        raise CliError(f"--backoff {args.backoff} reads the map prior: add --home")
     lc = replace(d.learner_config, backoff=args.backoff, alpha=args.alpha, gamma=args.gamma,
                  epsilon=EpsilonSchedule(start=1.0, decay=args.eps_decay, floor=0.05))
     cfg = TransferConfig(sizes=tuple(args.sizes), densities=tuple(args.densities),
@@ -158,7 +166,8 @@ def _train(args) -> int:
                          maps_per_block=args.maps_per_block, iterations=args.iterations,
                          learner=args.learner, learner_config=lc,
                          scenario=d.scenario.with_(reward_failure=args.reward_failure,
-                                                   reward_progress=args.reward_progress),
+                                                   reward_progress=args.reward_progress,
+                                                   home=args.home, window=args.window),
                          deploy_levels=tuple(args.deploy_levels), seed=args.seed)
     res = train_transfer(cfg, progress=True)
     out = args.out

@@ -8,10 +8,12 @@ only its controller) once per world tick, ``phase`` (hazard_msgs/AgentPhase, lat
 transition and ``plan`` (nav_msgs/Path, latched): the A* plan of the Action phase, empty when
 there is none.
 
-In INSURANCE the node stops reading pose, map and flood, and acts greedily on its Q-tables
-(``qtable`` parameter; empty = the shipped Insurance policy, trained once on generated training
-maps for every map, docs/insurance-transfer.md) over the key built
-from the proximity grid, sonar and station vector, exactly as ``HazardWorld.key()`` builds it.
+In INSURANCE the node stops reading the flood (the sensors that failed), and acts greedily on
+its Q-tables (``qtable`` parameter; empty = the shipped Insurance policy, trained once on
+generated training maps for every map, docs/insurance-transfer.md) over the key built from the
+proximity grid, sonar and station vector, plus, when the table's keys hold it, the map prior
+(the way home on its static map from its pose, ``hazard_sim.world.map_prior``), exactly as
+``HazardWorld.key()`` builds it.
 The observation's shape is not a parameter: it comes with every message (``ProximityGrid.size``,
 ``SonarRanges.max_range``, ``HazardRegions.regions_per_side`` / ``forecast_ticks``) and is checked
 against the table's; a mismatch is logged naming the field, and Insurance then stays put.
@@ -50,6 +52,7 @@ from hazard_sim.nodes.common import convert, params
 from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.common.runner import spin_node
 from hazard_sim.sensors import observation_key
+from hazard_sim.world import map_prior
 
 from ..phases import Phase, PhaseMachine, Transition
 from ..policies import AStarPolicy, LearnedPolicy
@@ -86,6 +89,12 @@ def uses_station(meta: dict) -> bool:
     return bool(meta.get("observation", {}).get("station", True))
 
 
+def uses_home(meta: dict) -> bool:
+    """Whether the table's keys end in the map prior (``hazard_sim.core.home_plan``; files
+    before the option do not)."""
+    return bool(meta.get("observation", {}).get("home", False))
+
+
 def tables_summary(meta: dict, path: str) -> str:
     """The start-up line about the Insurance tables: the station's regions and forecast only
     when the table's keys hold the station vector."""
@@ -93,7 +102,9 @@ def tables_summary(meta: dict, path: str) -> str:
     station = (f"regions {obs.get('regions')}, forecast {obs.get('forecast')}" if uses_station(meta)
                else "no station vector in its keys")
     return (f"Insurance policy: {meta['learner']} Q-tables from {path} ({meta.get('n_states', '?')} "
-            f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station})")
+            f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station}"
+            + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
+            + ")")
 
 
 class AgentNode(Node):
@@ -446,6 +457,18 @@ class AgentNode(Node):
             station = bytes(reg.regions) if uses_station(self.table_meta) else b""
             key = observation_key(bytes(prox.cells), (son.north, son.east, son.south, son.west),
                                   station)
+            if uses_home(self.table_meta):
+                # the map prior: the robot keeps its map and its pose when the sensors fail
+                if not self._same_tick("pose") or "map" not in self.latest or \
+                        "safe_zone" not in self.latest:
+                    return
+                obst = self._array("map") > convert.OCCUPIED
+                safe = self._array("safe_zone") > convert.OCCUPIED
+                cell = convert.pose_cell(self.latest["pose"], obst.shape[0],
+                                         self.latest["map"].info.resolution)
+                n = prox.size
+                key += map_prior(obst, safe, np.frombuffer(bytes(prox.cells), np.uint8)
+                                 .reshape(n, n), cell)
             self._command(self.learner_policy.act_key(key), t)
 
     def _command(self, action: int, tick: int) -> None:

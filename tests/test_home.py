@@ -1,0 +1,129 @@
+"""The map prior (``hazard_sim.core.home_plan``): the way home on the robot's static map
+through what its proximity window shows, in the key with ``home``; the same bytes from a world,
+from the messages a ROS agent holds (``map_prior``) and in the compiled kernel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hazard_sim import build, core
+from hazard_sim.generator import map_set_map
+from hazard_sim.scenario import Scenario
+from hazard_sim.sensors import SensorConfig, key_abstraction, observation_key
+from hazard_sim.world import map_prior
+
+
+def _win(rows):
+    return bytes({"@": 1, "~": 2}.get(ch, 0) for r in rows for ch in r)
+
+
+def _zone_west(n):
+    """Distances of a window on an open map whose safe zone is far west: column c is c + 10
+    moves from it (row-major, stride n)."""
+    return [float(c + 10) for r in range(n) for c in range(n)]
+
+
+def test_home_plan_by_hand():
+    n = 5  # agent at (2, 2)
+    z = _zone_west(n)
+    free = _win(["....."] * 5)
+    assert core.home_plan(free, z, 0, n, n) == (6, 2)  # straight west, 2 moves nearer
+    wall = _win([".....",
+                 ".@...",
+                 ".@...",
+                 ".@...",
+                 ".@..."])
+    # column 1 is walled but for row 0: the way home goes north first, round the wall's end
+    assert core.home_plan(wall, z, 0, n, n) == (0, 2)
+    shut = bytearray(free)
+    for r in range(5):
+        shut[r * 5 + 1] = 1  # column 1 all obstacle: no reachable cell is nearer home
+    assert core.home_plan(bytes(shut), z, 0, n, n) == (core.NO_WAY, 0)
+    wet = bytearray(free)
+    wet[2 * 5 + 1] = 2  # water just west: round it, diagonally (NW or SW), still 2 nearer
+    a, g = core.home_plan(bytes(wet), z, 0, n, n)
+    assert a in (5, 7) and g == 2
+    # the distances, not the column, say where home is: a safe zone to the south
+    zs = [float(10 - r) for r in range(n) for c in range(n)]
+    assert core.home_plan(free, zs, 0, n, n) == (4, 2)
+    # the gain is capped
+    far = [float(100 - 30 * c) for r in range(n) for c in range(n)]
+    assert core.home_plan(free, far, 0, n, n) == (2, core.HOME_GAIN_CAP)
+
+
+def test_home_plan_reads_the_window_inside_a_padded_array():
+    n, W = 3, 7
+    zone = np.arange(7 * 7, dtype=np.float64)[::-1].copy()  # nearer home to the south-east
+    z0 = 2 * W + 2  # the window's north-west cell in the padded array
+    assert core.home_plan(bytes(9), zone, z0, W, n) == (3, 8)  # SE: one row and column on
+    assert core.home_plan(bytes(9), zone.tolist(), z0, W, n) == (3, 8)
+
+
+def test_the_world_key_ends_in_the_map_prior_and_map_prior_agrees():
+    sc = Scenario(home=True, size=32, density="dense", flood_type="E", ping_rate=0.3)
+    bm = map_set_map("validation", 32, "dense", 1)
+    w = build.world(sc, bm.map)
+    assert w.sensors.key_size == 8 * 8 + 4 + 2
+    rng = np.random.default_rng(0)
+    seen = set()
+    for ep in range(4):
+        w.reset(ep, start=tuple(int(v) for v in bm.pairs[ep][:2]))
+        while not w.done:
+            k = w.key()
+            assert len(k) == w.sensors.key_size and k[-2:] == bytes(w.home_plan())
+            x, y = w._x, w._y
+            assert k[-2:] == map_prior(bm.map.obstacles, bm.map.safe, w.proximity(), (x, y))
+            seen.add(k[-2])
+            w.step(int(rng.integers(8)) if rng.random() < 0.3 else
+                   (k[-2] if k[-2] < 8 else int(rng.integers(8))))
+    assert len(seen) >= 4  # several first moves were met
+    plain = build.world(Scenario(size=32), bm.map)
+    plain.reset(0, start=tuple(int(v) for v in bm.pairs[0][:2]))
+    assert len(plain.key()) == 68  # without home: the report's E = (F, S)
+
+
+def test_following_the_map_prior_gets_home_on_an_unflooded_map():
+    bm = map_set_map("validation", 64, "dense", 0)
+    w = build.world(Scenario(home=True, size=64, density="dense", flood_type="A",
+                             flood_onset=10_000), bm.map)
+    for j in range(5):
+        w.reset(0, start=tuple(int(v) for v in bm.pairs[j][:2]))
+        while not w.done:
+            a, _ = w.home_plan()
+            assert a != core.NO_WAY
+            w.step(a)
+        assert w.status.name == "SUCCEEDED"
+
+
+def test_home_levels_by_hand_and_they_need_home():
+    cfg = SensorConfig(window=5, home=True)
+    wet = bytearray(25)
+    wet[2 * 5 + 1] = 2
+    key = observation_key(bytes(wet), (8, 8, 8, 8)) + bytes((7, 2))
+    home, near = key_abstraction("home+near", cfg)(key)
+    assert home == near + bytes((7, 2, 0xFF))
+    home2, compass = key_abstraction("home+compass", cfg)(key)
+    assert home2 == home and compass == bytes((7, 2, 8, 1 << 6))
+    with pytest.raises(ValueError, match="need the sensor setting home true"):
+        key_abstraction("home+near", SensorConfig(window=5))
+
+
+def test_a_table_with_the_map_prior_fits_only_worlds_with_it(tmp_path):
+    from segway_agent.learners import DoubleQLearner, LearnerConfig
+    from segway_agent.qtable import QTableError, check_observation, load_learner, \
+        observation_meta, save_learner
+    cfg = SensorConfig(home=True)
+    lr = DoubleQLearner(8, LearnerConfig(backoff="home+near"), seed=0,
+                        abstraction=key_abstraction("home+near", cfg))
+    k = bytes(cfg.key_size)
+    lr.update(k, 6, 1.0, k, True)
+    path = tmp_path / "q.npz"
+    save_learner(lr, path, observation_meta(cfg), {})
+    back, meta = load_learner(path)
+    assert back.values(k) == lr.values(k) and meta["observation"]["home"] is True
+    check_observation(meta, observation_meta(cfg))
+    with pytest.raises(QTableError, match="home: file has True, expected False"):
+        check_observation(meta, observation_meta(SensorConfig()))
+    # a file without the field (every file before the option) has no map prior
+    assert "home" not in observation_meta(SensorConfig())
