@@ -57,3 +57,24 @@ def test_tune_on_ray_gives_the_same_search(tmp_path):
     p = (tmp_path / "p" / "trials.jsonl").read_text()
     r = (tmp_path / "r" / "trials.jsonl").read_text()
     assert p == r  # batches are told in trial order: the search does not depend on the backend
+
+
+def test_tune_searches_q_learnings_own_settings_when_asked(tmp_path, capsys):
+    """``--learner q``: every trial trains Q-learning; the log and best.json say so, and a
+    Double-Q search does not resume from that folder."""
+    _needs("optuna")
+    out = tmp_path / "q"
+    assert tune(ARGS + ["--learner", "q", "--out", str(out)]) == 0
+    header = json.loads((out / "trials.jsonl").read_text().splitlines()[0])
+    assert header["train"]["learner"] == "q"
+    best = json.loads((out / "best.json").read_text())
+    assert best["groups"][0]["search"]["learner"] == "q"
+    from segway_agent.settings import load_settings
+    assert (16, "sparse") in load_settings(out / "best.json")  # a valid settings file
+    capsys.readouterr()
+    assert tune(ARGS + ["--out", str(out)]) == 2  # double_q (the default) into a q search
+    assert "other settings" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        tune(ARGS + ["--learner", "sarsa", "--out", str(tmp_path / "s")])
+    assert exc.value.code == 2
+    assert "--learner" in capsys.readouterr().err

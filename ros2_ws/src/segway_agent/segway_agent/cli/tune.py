@@ -3,8 +3,10 @@
     ros2 run segway_agent tune --size 32 --density sparse --floods A E --trials 16 --out runs/tune-32
     python -m segway_agent.cli.tune --size 64 --floods C --backend ray --workers 2 --out runs/tune-64
     python -m segway_agent.cli.tune ... --backend ray --address HEAD:6379   # an existing cluster
+    python -m segway_agent.cli.tune --size 32 --floods A E --learner q --out runs/tune-q-32
 
-A trial trains the learner from scratch with the trial's settings on every flood of
+A trial trains the learner (``--learner``, Double-Q by default; ``q`` searches Q-learning's
+own settings) from scratch with the trial's settings on every flood of
 ``--floods`` (the benchmark's protocol: one episode per map per iteration, on the 10 maps of the
 size and density, or on the map set of ``--map-file``) and scores its greedy policy on
 **validation pairs**: (start, safe point)
@@ -36,6 +38,7 @@ from hazard_sim.schemas import SchemaError, parse_json
 
 from ..backends import BACKENDS, TaskFailed, make_backend
 from ..evaluation import evaluate
+from ..learners import LEARNERS
 from ..policies import LearnedPolicy
 from ..schemas import load_trials
 from ..training import DEFAULT_LEARNER, TrainConfig, map_cases, train
@@ -93,6 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=["A"],
                     help="flood types a trial trains and is scored on (default A)")
+    ap.add_argument("--learner", choices=sorted(LEARNERS), default="double_q",
+                    help="the learner whose settings are searched (default double_q)")
     ap.add_argument("--trials", type=int, default=16, help="trials in all (default 16)")
     ap.add_argument("--iterations", type=int, default=300,
                     help="training iterations per trial and flood (default 300)")
@@ -134,7 +139,7 @@ def _main(argv: list[str] | None, stack: contextlib.ExitStack) -> int:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
-                           learner_config=DEFAULT_LEARNER, seed=args.seed,
+                           learner=args.learner, learner_config=DEFAULT_LEARNER, seed=args.seed,
                            map_files=map_files_of(args))
         cases = map_set_of(args, base.scenario) if base.map_files else None
         if cases:  # the group best.json is for: the maps' side and nearest density
@@ -174,7 +179,7 @@ def _main(argv: list[str] | None, stack: contextlib.ExitStack) -> int:
     for rec in done:  # resume: the finished trials, in order
         study.add_trial(optuna.trial.create_trial(params=rec["params"], distributions=dists,
                                                   value=rec["score"]))
-    print(f"tune: {args.trials} trials ({len(done)} done) on {base.scenario.size}x"
+    print(f"tune: {args.learner}, {args.trials} trials ({len(done)} done) on {base.scenario.size}x"
           f"{base.scenario.size} {base.scenario.density}, floods {' '.join(args.floods)}, "
           f"{args.iterations} iterations, {args.pairs} validation pairs per map, "
           f"{args.backend} backend with {args.workers} workers -> {out}")
@@ -208,8 +213,9 @@ def _main(argv: list[str] | None, stack: contextlib.ExitStack) -> int:
                             "rewards": {k: getattr(chosen.scenario, k) for k in best["params"]
                                         if k.startswith("reward_")},
                             "validation_score": best["score"], "trial": best["number"],
-                            "search": {k: header[k] for k in ("floods", "iterations", "pairs",
-                                                              "seed", "space")}}]}
+                            "search": {"learner": base.learner,
+                                       **{k: header[k] for k in ("floods", "iterations", "pairs",
+                                                                 "seed", "space")}}}]}
     atomic_write_text(out / "best.json", json.dumps(settings, indent=1) + "\n")
     buf = io.StringIO()
     w = csv.writer(buf)
