@@ -25,6 +25,8 @@ NONE = "none"  # --settings none: the global defaults only
 
 FORMAT = "hazard-relocation-settings"
 DEFAULT_SETTINGS = Path(__file__).resolve().parent / "data" / "tuned-settings.json"
+# Q-learning's own searched groups (tune --learner q); only cli.premise reads them
+Q_SETTINGS = DEFAULT_SETTINGS.with_name("tuned-settings-q.json")
 
 
 def _learner_dests(cls=LearnerConfig, prefix: str = "") -> dict[str, tuple[str, ...]]:
