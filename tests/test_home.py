@@ -127,3 +127,77 @@ def test_a_table_with_the_map_prior_fits_only_worlds_with_it(tmp_path):
         check_observation(meta, observation_meta(SensorConfig()))
     # a file without the field (every file before the option) has no map prior
     assert "home" not in observation_meta(SensorConfig())
+
+
+def test_open_moves_by_hand():
+    n = 3  # robot at (1, 1)
+    assert core.open_moves(bytes(9), n) == 0xFF
+    win = _win(["@.~",
+                "...",
+                "..."])
+    # N (0) free; NE (1) water; NW (7) obstacle; the rest free
+    assert core.open_moves(win, n) == 0xFF & ~(1 << 1) & ~(1 << 7)
+    squeeze = _win([".@.",
+                    "@..",
+                    "..."])
+    # NW's target is free but both orthogonal cells (N, W) are closed: no squeezing
+    assert not core.open_moves(squeeze, n) >> 7 & 1 and not core.open_moves(squeeze, n) & 1
+    assert core.open_moves(_win(["@@@", "@.@", "@@@"]), n) == 0
+
+
+def _small_transfer_table():
+    from segway_agent.transfer import TransferConfig, new_transfer_learner, train_transfer
+    cfg = TransferConfig(sizes=(16,), densities=("dense",), styles=("blocks",), floods=("A", "E"),
+                         blocks=2, maps_per_block=2, iterations=20)
+    assert new_transfer_learner(cfg).config.backoff == "home+compass"
+    return cfg, train_transfer(cfg).learner
+
+
+def test_the_shield_is_the_same_on_the_kernel_and_never_takes_a_closed_move():
+    from segway_agent.policies import LearnedPolicy
+    from segway_agent.transfer import evaluate_maps, map_set
+    cfg, lr = _small_transfer_table()
+    maps = map_set("validation", 16, "dense", 3)
+    for flood in ("A", "E"):
+        sc = cfg.scenario.with_(size=16, density="dense", flood_type=flood)
+        got = {}
+        for shield in (0, 8):
+            for kernel in (True, False):
+                def make():
+                    return LearnedPolicy(lr, memory=8, shield=shield)
+                lr.rng.seed(3)
+                got[shield, kernel] = evaluate_maps(make, sc, maps, pairs=10, kernel=kernel).to_dict()
+            assert got[shield, True] == got[shield, False], (flood, shield)
+    # the Python path: with the shield, a chosen move is open whenever one is
+    sc = cfg.scenario.with_(size=16, density="dense", flood_type="E")
+    w = build.world(sc, maps[0].map)
+    pol = LearnedPolicy(lr, memory=8, shield=8)
+    for j in range(5):
+        w.reset(j, start=tuple(int(v) for v in maps[0].pairs[j][:2]))
+        pol.reset(w)
+        while not w.done:
+            k = w.key()
+            a = pol.act_key(k)
+            ok = core.open_moves(k, 8)
+            assert not ok or ok >> a & 1
+            w.step(a)
+
+
+def test_a_transfer_table_records_its_shield_and_is_deployed_with_it(tmp_path):
+    from segway_agent.cli.transfer import main as transfer_main
+    from segway_agent.policies import deployed_policy
+    from segway_agent.qtable import load_learner
+    out = tmp_path / "t"
+    assert transfer_main(["train", "--out", str(out), "--sizes", "32", "--densities", "sparse",
+                          "--styles", "blocks", "--floods", "A", "--blocks", "1",
+                          "--maps-per-block", "1", "--iterations", "2"]) == 0
+    lr, meta = load_learner(out / "qtable.npz")
+    assert meta["observation"]["home"] is True and meta["training"]["deploy"] == {"shield": True}
+    assert deployed_policy(lr, meta, 32).shield == 8
+    assert transfer_main(["train", "--out", str(tmp_path / "u"), "--sizes", "32", "--densities",
+                          "sparse", "--styles", "blocks", "--floods", "A", "--blocks", "1",
+                          "--maps-per-block", "1", "--iterations", "2", "--no-shield"]) == 0
+    lr2, meta2 = load_learner(tmp_path / "u" / "qtable.npz")
+    assert deployed_policy(lr2, meta2, 32).shield == 0
+    # a table without the prior cannot read the home levels
+    assert transfer_main(["train", "--out", str(tmp_path / "v"), "--no-home"]) == 2

@@ -124,13 +124,18 @@ def test_evaluate_shipped_policy_on_unseen_maps(tmp_path, capsys):
     assert "over 4 episodes" in capsys.readouterr().out
 
 
-def test_shipped_policy_is_double_q_on_the_reports_observation():
+def test_shipped_policy_is_double_q_on_the_reports_window_with_the_map_prior():
+    from segway_agent.policies import deployed_policy
     from segway_agent.qtable import load_learner
-    from segway_agent.transfer import INSURANCE_QTABLE
+    from segway_agent.transfer import INSURANCE_QTABLE, TransferConfig
     lr, meta = load_learner(INSURANCE_QTABLE)
-    assert lr.kind == "double_q" and lr.config.backoff == "plan+near"
-    assert meta["observation"]["station"] is False and meta["observation"]["window"] == 8
+    assert lr.kind == "double_q" and lr.config.backoff == "home+compass"
+    obs = meta["observation"]
+    assert obs["station"] is False and obs["window"] == 8 and obs["home"] is True
     assert lr.states_per_level()[0] == 0 and min(lr.states_per_level()[1:]) > 0
+    assert deployed_policy(lr, meta, 32).shield == 8
+    # what transfer train makes by default is what is shipped
+    assert meta["training"]["config"]["transfer"] == TransferConfig().to_dict()
 
 
 def test_transfer_training_is_seeded_and_cycles_the_styles():

@@ -192,3 +192,24 @@ def home_plan(win, zone, z0: int, zs: int, n: int):
         return NO_WAY, 0
     gain = z_here - zbest
     return int(first[best]), int(min(gain, HOME_GAIN_CAP))
+
+
+def open_moves(win, n: int) -> int:
+    """The moves the proximity window shows open: bit ``a`` set when action ``a``'s target
+    cell next to the robot (window cell ``(c + dx, c + dy)``, ``c = n // 2``) is free now (code 0
+    in ``win``, row-major; obstacles, water and cells outside the window are not) and, for a
+    diagonal, not both orthogonal cells it passes are not free (the engine's no-squeeze rule,
+    with water counted as closed). 0 when none is."""
+    c = n // 2
+    out = 0
+    for a in range(8):
+        dx = _DX[a]
+        dy = _DY[a]
+        x = c + dx
+        y = c + dy
+        if x < 0 or x >= n or y < 0 or y >= n or win[y * n + x] != 0:
+            continue
+        if dx != 0 and dy != 0 and win[c * n + x] != 0 and win[y * n + c] != 0:
+            continue
+        out |= 1 << a
+    return out

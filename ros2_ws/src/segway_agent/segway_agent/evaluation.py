@@ -168,7 +168,8 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
             js = range(min(pairs, len(pp)))
             status, tk, broken = evaluate_episodes(
                 policy.learner, world, policy.memory, [(int(pp[j][0]), int(pp[j][1])) for j in js],
-                [episode_rng_of(bm, seed, fc.kind, j, split) for j in js])
+                [episode_rng_of(bm, seed, fc.kind, j, split) for j in js],
+                shield=policy.shield_for(world))
             policy.repeats_broken += broken
             for st, t in zip(status.tolist(), tk.tolist()):
                 n += 1

@@ -785,6 +785,7 @@ def _water_dirs(wet, c):
 
 
 _home_plan = njit(cache=True)(core.home_plan)  # the map prior, the engine's own function
+_open_moves = njit(cache=True)(core.open_moves)  # the shield's open moves
 
 
 @njit(cache=True)
@@ -1139,10 +1140,10 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
 
 
 @njit(cache=True)
-def _eval_episodes(cw, ev, tb, lp, memory, mt, out_status, out_ticks, out_broken):
+def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, out_broken):
     """Greedy episodes of :class:`~segway_agent.policies.LearnedPolicy` (``memory``: its
-    loop-breaking memory of (key, action) pairs), no learning; records as in
-    :func:`_train_episodes`."""
+    loop-breaking memory of (key, action) pairs; ``shield``: moves the window shows closed
+    read ``-inf`` while one is open), no learning; records as in :func:`_train_episodes`."""
     index, ekeys, elen, elev, rows, present = (tb.slots, tb.ekeys, tb.elen, tb.elev, tb.rows,
                                                tb.present)
     w, W, n, half = cw.width, cw.W, cw.n, cw.half
@@ -1188,6 +1189,12 @@ def _eval_episodes(cw, ev, tb, lp, memory, mt, out_status, out_ticks, out_broken
             _levels(kinds, kbuf, klen, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
             _values(rows, present, nt, ids, nl, q_init, nA, q)
+            if shield:
+                ok = _open_moves(kbuf[0], n)
+                if ok != 0:
+                    for b in range(nA):
+                        if not (ok >> b) & 1:
+                            q[b] = -np.inf
             a = _argmax(q, nA, mt)
             if memory > 0:
                 # which actions this key took within the memory
@@ -1209,21 +1216,21 @@ def _eval_episodes(cw, ev, tb, lp, memory, mt, out_status, out_ticks, out_broken
                     mx = -np.inf
                     cnt = 0
                     for b in range(nA):
-                        if not tried[b]:
+                        if not tried[b] and q[b] > -np.inf:
                             if cnt == 0 or q[b] > mx:
                                 mx = q[b]
                             cnt += 1
                     if cnt > 0:
                         nb = 0
                         for b in range(nA):
-                            if not tried[b] and q[b] == mx:
+                            if not tried[b] and q[b] == mx and q[b] > -np.inf:
                                 nb += 1
                         if nb > 1:
                             pick = int(_rand(mt) * nb)
                         else:
                             pick = 0
                         for b in range(nA):
-                            if not tried[b] and q[b] == mx:
+                            if not tried[b] and q[b] == mx and q[b] > -np.inf:
                                 if pick == 0:
                                     a = b
                                     break
@@ -1423,9 +1430,9 @@ class TrainSession:
         return int(np.count_nonzero((kt.elev[:n] == 0) & kt.present[:, :n].any(axis=0)))
 
 
-def evaluate_episodes(learner, world, memory: int, starts, rngs):
+def evaluate_episodes(learner, world, memory: int, starts, rngs, shield: bool = False):
     """:class:`~segway_agent.policies.LearnedPolicy`'s greedy episodes (``memory``: its loop
-    breaking) on one world, from cells ``starts``, episode ``i``'s flood drawn from
+    breaking; ``shield``: its safety shield) on one world, from cells ``starts``, episode ``i``'s flood drawn from
     ``rngs[i]`` as ``world.reset(rngs[i], ...)`` draws it. Uses and advances ``learner.rng``.
     Returns ``(status, ticks, repeats_broken)``, per episode its final status and tick."""
     if not applies(learner, [world]):
@@ -1438,8 +1445,8 @@ def evaluate_episodes(learner, world, memory: int, starts, rngs):
     ticks = np.zeros(n, np.int64)
     broken = np.zeros(1, np.int64)
     mt = mt_state(learner.rng)
-    _eval_episodes(wa.cell, ev, _tables(kt), learner_params(learner), int(memory), mt, status,
-                   ticks, broken)
+    _eval_episodes(wa.cell, ev, _tables(kt), learner_params(learner), int(memory), bool(shield),
+                   mt, status, ticks, broken)
     set_mt_state(learner.rng, mt)
     return status, ticks, int(broken[0])
 

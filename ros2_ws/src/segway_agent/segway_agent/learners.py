@@ -273,6 +273,11 @@ class TabularLearner:
         best = [i for i, v in enumerate(q) if v == m]
         return best[int(self.rng.random() * len(best))]
 
+    def argmax(self, q) -> int:
+        """Index of the largest of the values ``q``, ties broken at random with this learner's
+        RNG, as :meth:`act` breaks them (for policies that change the values first)."""
+        return self._argmax(q)
+
     def greedy(self, state: State) -> int:
         return self._argmax(self.values(state))
 

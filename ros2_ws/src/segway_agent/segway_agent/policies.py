@@ -14,10 +14,12 @@ policies from messages without a ``HazardWorld``.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
 
+from hazard_sim.core import open_moves
 from hazard_sim.gridgraph import chebyshev_distance_to
 from hazard_sim.world import N_ACTIONS, HazardWorld
 
@@ -65,14 +67,24 @@ class LearnedPolicy(Policy):
     A greedy policy on aliased local keys otherwise repeats a cycle (or a blocked move: the key
     stays the same) until the water arrives. It uses only the keys and its own actions, nothing
     a robot with failed sensors lacks.
+
+    shield: the side ``n`` of the keys' proximity window (0 = off): a safety shield (Alshiekh
+    et al. 2018) that never takes a move the window shows blocked or wet
+    (:func:`hazard_sim.core.open_moves` of the key's first ``n * n`` bytes) while another one is
+    open: those moves' values read ``-inf``, for the greedy choice and the memory's. A table
+    records whether it is deployed with it (:func:`deployed_policy`).
     """
 
-    def __init__(self, learner: TabularLearner, explore: bool = False, memory: int = 0) -> None:
+    def __init__(self, learner: TabularLearner, explore: bool = False, memory: int = 0,
+                 shield: int = 0) -> None:
         if not isinstance(memory, int) or memory < 0:
             raise ValueError(f"memory must be an int >= 0, got {memory!r}")
+        if not isinstance(shield, int) or shield < 0:
+            raise ValueError(f"shield must be an int >= 0 (the window side), got {shield!r}")
         self.learner = learner
         self.explore = explore
         self.memory = memory
+        self.shield = shield
         self._recent: deque = deque()
         self._counts: dict = {}
         self.repeats_broken = 0
@@ -86,14 +98,32 @@ class LearnedPolicy(Policy):
     def act(self, world: HazardWorld) -> int:
         return self.act_key(world.key())
 
+    def shield_for(self, world: HazardWorld) -> bool:
+        """Whether the shield is on for ``world`` (whose window must be the shield's)."""
+        if self.shield and self.shield != world.sensors.window:
+            raise ValueError(f"the policy's shield reads {self.shield}x{self.shield} windows, "
+                             f"the world's window is {world.sensors.window}")
+        return bool(self.shield)
+
+    def _shielded(self, key: bytes) -> list | None:
+        """The learner's values with the moves the window shows closed at ``-inf`` (None when
+        the shield is off, exploring, or no move is open)."""
+        if not self.shield or self.explore:
+            return None
+        ok = open_moves(key, self.shield)
+        if not ok:
+            return None
+        return [v if ok >> a & 1 else -math.inf for a, v in enumerate(self.learner.values(key))]
+
     def act_key(self, key: bytes) -> int:
+        qs = self._shielded(key)
         if not self.memory:
-            return self.learner.act(key, self.explore)
-        a = self.learner.act(key, self.explore)
+            return self.learner.act(key, self.explore) if qs is None else self.learner.argmax(qs)
+        a = self.learner.act(key, self.explore) if qs is None else self.learner.argmax(qs)
         counts = self._counts
         if (key, a) in counts:
-            q = self.learner.values(key)
-            fresh = [i for i in range(len(q)) if (key, i) not in counts]
+            q = self.learner.values(key) if qs is None else qs
+            fresh = [i for i in range(len(q)) if (key, i) not in counts and q[i] > -math.inf]
             if fresh:
                 m = max(q[i] for i in fresh)
                 best = [i for i in fresh if q[i] == m]
@@ -110,6 +140,20 @@ class LearnedPolicy(Policy):
             else:
                 del counts[old]
         return a
+
+
+def deploys_shield(meta: dict) -> bool:
+    """Whether a Q-table file says it is deployed with the shield (its training record's
+    ``deploy.shield``; files without one: no)."""
+    return bool(meta.get("training", {}).get("deploy", {}).get("shield", False))
+
+
+def deployed_policy(learner: TabularLearner, meta: dict, memory: int) -> LearnedPolicy:
+    """The greedy policy of a Q-table file as it is deployed: ``memory`` steps of loop
+    breaking, and the shield when the file says so (:func:`deploys_shield`), on its keys'
+    window (``meta["observation"]["window"]``)."""
+    shield = int(meta.get("observation", {}).get("window", 0)) if deploys_shield(meta) else 0
+    return LearnedPolicy(learner, memory=memory, shield=shield)
 
 
 class AStarPolicy(Policy):

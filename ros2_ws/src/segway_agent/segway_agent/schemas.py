@@ -184,9 +184,18 @@ class ScenarioInfo(BaseModel):
     scenario: Optional[dataclass_model(Scenario, name="Scenario")] = None  # type: ignore[valid-type]
 
 
+class DeployInfo(BaseModel):
+    """How a table is deployed (``transfer train`` writes it): ``shield``, the safety shield
+    of :class:`~segway_agent.policies.LearnedPolicy`."""
+
+    model_config = STRICT
+    shield: StrictBool = False
+
+
 class TrainingInfo(BaseModel):
     model_config = OPEN
     config: Optional[ScenarioInfo] = None
+    deploy: Optional[DeployInfo] = None
 
 
 class QTableMeta(BaseModel):

@@ -61,6 +61,8 @@ class TransferConfig:
     map and flood in its block. floods: the flood types every block plays. scenario: sensors,
     rewards and flood settings (its size / density are replaced by each block's).
     deploy_levels: the back-off levels the deployed table keeps (0 = the exact key).
+    shield: whether the table is deployed with the safety shield (recorded in the file; only
+    deployment reads it, training does not).
     """
 
     sizes: tuple = (32, 64, 128)
@@ -72,10 +74,12 @@ class TransferConfig:
     iterations: int = 50
     learner: str = "double_q"
     learner_config: LearnerConfig = LearnerConfig(
-        alpha=0.2, gamma=0.95, backoff="plan+near",
+        alpha=0.2, gamma=0.95, backoff="home+compass",
         epsilon=EpsilonSchedule(start=1.0, decay=0.99991, floor=0.05))
-    scenario: Scenario = Scenario(reward_failure=-0.5, reward_progress=0.05)
+    # the map prior (home) in the key: the robot keeps its map and pose when its sensors fail
+    scenario: Scenario = Scenario(reward_failure=-0.5, reward_progress=0.05, home=True)
     deploy_levels: tuple = (1, 2)
+    shield: bool = True  # deployed with the safety shield (policies.LearnedPolicy)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -231,7 +235,8 @@ def evaluate_maps(make: Callable[[], Policy], scenario: Scenario, maps: Sequence
             assert isinstance(policy, LearnedPolicy)
             status, tk, broken = evaluate_episodes(
                 policy.learner, world, policy.memory,
-                [(int(bm.pairs[j][0]), int(bm.pairs[j][1])) for j in js], rngs)
+                [(int(bm.pairs[j][0]), int(bm.pairs[j][1])) for j in js], rngs,
+                shield=policy.shield_for(world))
             results = list(zip(status.tolist(), tk.tolist()))
         else:
             results = []

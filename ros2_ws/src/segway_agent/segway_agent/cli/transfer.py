@@ -35,7 +35,7 @@ from hazard_sim.scenario import Scenario
 from hazard_sim.sensors import HOME_LEVELS
 
 from ..learners import BACKOFF, EpsilonSchedule
-from ..policies import DEFAULT_MEMORY, AStarPolicy, LearnedPolicy, Policy
+from ..policies import DEFAULT_MEMORY, AStarPolicy, Policy, deployed_policy
 from ..qtable import load_learner, observation_meta, save_learner
 from ..training import table_scenario
 from ..transfer import FLOODS, TransferConfig, deployable, evaluate_maps, map_set, train_transfer
@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                         f"levels need it; default {d.scenario.home})")
     t.add_argument("--window", type=int_range(1, 64), default=d.scenario.window,
                    help=f"proximity window side [cells] (default {d.scenario.window})")
+    t.add_argument("--shield", action=argparse.BooleanOptionalAction, default=d.shield,
+                   help="the table is deployed with the safety shield (never a move the window "
+                        f"shows blocked or wet; policies.LearnedPolicy; default {d.shield})")
     t.add_argument("--keep-full", action="store_true", help="also save every level's tables")
     s = sub.add_parser("score", help="score Q-tables (and baselines) on generated maps")
     s.add_argument("--qtable", type=Path, nargs="*", default=[])
@@ -168,11 +171,13 @@ def _train(args) -> int:
                          scenario=d.scenario.with_(reward_failure=args.reward_failure,
                                                    reward_progress=args.reward_progress,
                                                    home=args.home, window=args.window),
-                         deploy_levels=tuple(args.deploy_levels), seed=args.seed)
+                         deploy_levels=tuple(args.deploy_levels), shield=args.shield,
+                         seed=args.seed)
     res = train_transfer(cfg, progress=True)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     record = {"config": {"scenario": cfg.scenario.to_dict(), "transfer": cfg.to_dict()},
+              "deploy": {"shield": cfg.shield},
               "summary": {"episodes": res.episodes, "maps": res.maps, "seconds": round(res.seconds, 1),
                           "training_success": res.successes / res.episodes,
                           "states_per_level": res.learner.states_per_level()}}
@@ -198,16 +203,16 @@ def _score(args) -> int:
     tables = []
     for p in args.qtable:
         lr, meta = load_learner(p)
-        tables.append((str(p), lr, table_scenario(meta)))
+        tables.append((str(p), lr, table_scenario(meta), meta))
     rows = []
     for size in args.sizes:
         for density in args.densities:
             maps = map_set(args.split, size, density, args.maps, args.style)
             for flood in args.floods:
                 methods: list[tuple[str, str, Scenario, Callable[[], Policy]]] = []
-                for name, lr, sc in tables:
+                for name, lr, sc, meta in tables:
                     methods.append((f"insurance+mem{args.memory}" if args.memory else "insurance",
-                                    name, sc, partial(LearnedPolicy, lr, memory=args.memory)))
+                                    name, sc, partial(deployed_policy, lr, meta, args.memory)))
                 if args.baselines:
                     base = tables[0][2] if tables else TransferConfig().scenario
                     methods.append(("a*", "", base, lambda: AStarPolicy(forecast=True)))

@@ -55,7 +55,7 @@ from hazard_sim.sensors import observation_key
 from hazard_sim.world import map_prior
 
 from ..phases import Phase, PhaseMachine, Transition
-from ..policies import AStarPolicy, LearnedPolicy
+from ..policies import AStarPolicy, deployed_policy
 from ..qtable import QTableError, load_learner
 from .declarations import AGENT
 
@@ -81,7 +81,7 @@ def load_tables(path: str, seed: int, memory: int):
     ``memory`` is its loop-breaking memory [steps]."""
     learner, meta = load_learner(path)
     learner.rng.seed(seed)
-    return LearnedPolicy(learner, memory=memory), meta
+    return deployed_policy(learner, meta, memory), meta
 
 
 def uses_station(meta: dict) -> bool:

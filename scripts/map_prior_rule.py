@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""A hand-written Insurance rule with no learning: always take the map prior's first move
+(``HazardWorld.home_plan()``: the way home on the static map through the proximity window; west
+when it has none), with no memory. It scores what the map prior alone carries, for comparison
+with the learned policy that reads it (docs/insurance-transfer.md). Same maps, pairs and flood
+draws as ``transfer score`` (``transfer.evaluate_maps``); one CSV row per cell.
+
+    python scripts/map_prior_rule.py --split validation --windows 8 16 24 \\
+        --out docs/insurance-transfer/validation-map-prior-rule.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+from pathlib import Path
+
+from hazard_sim.core import NO_WAY
+from hazard_sim.fileio import atomic_write_text
+from segway_agent.transfer import TransferConfig, evaluate_maps, map_set
+
+WEST = 6
+
+
+class MapPriorRule:
+    """Follow the map prior's first move (west when there is none)."""
+
+    name = "map-prior rule"
+
+    def reset(self, world) -> None:
+        pass
+
+    def act(self, world) -> int:
+        a, _ = world.home_plan()
+        return WEST if a == NO_WAY else a
+
+
+CELLS = [(32, "dense", "A"), (32, "dense", "D"), (64, "dense", "A"), (64, "dense", "D"),
+         (64, "sparse", "A"), (128, "dense", "A"), (128, "dense", "E")]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--split", choices=("validation", "test"), default="validation")
+    ap.add_argument("--windows", type=int, nargs="+", default=[8])
+    ap.add_argument("--maps", type=int, default=10)
+    ap.add_argument("--pairs", type=int, default=20)
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    base = TransferConfig().scenario
+    rows = []
+    for window in args.windows:
+        for size, density, flood in CELLS:
+            maps = map_set(args.split, size, density, args.maps)
+            sc = base.with_(window=window, size=size, density=density, flood_type=flood)
+            ev = evaluate_maps(MapPriorRule, sc, maps, pairs=args.pairs, seed=0, kernel=False)
+            rows.append({"split": args.split, "window": window, "size": size, "density": density,
+                         "flood": flood, "method": "map-prior rule", "success_rate": round(ev.rate, 4),
+                         "episodes": ev.episodes})
+            print(f"window {window} {size} {density} {flood}: {ev.rate:.3f}", flush=True)
+    if args.out:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        atomic_write_text(args.out, buf.getvalue())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
