@@ -201,3 +201,16 @@ def test_a_transfer_table_records_its_shield_and_is_deployed_with_it(tmp_path):
     assert deployed_policy(lr2, meta2, 32).shield == 0
     # a table without the prior cannot read the home levels
     assert transfer_main(["train", "--out", str(tmp_path / "v"), "--no-home"]) == 2
+
+
+def test_the_gym_env_observes_the_map_prior_when_asked():
+    from gymnasium.utils.env_checker import check_env
+
+    from hazard_sim.env import HazardRelocationEnv as HazardEnv
+    env = HazardEnv(size=32, sensors=SensorConfig(home=True))
+    obs, info = env.reset(seed=0)
+    assert set(obs) == {"proximity", "sonar", "station", "home"}
+    assert env.observation_space.contains(obs)
+    assert bytes(obs["home"]) == info["key"][-2:]
+    check_env(env, skip_render_check=True)
+    assert "home" not in HazardEnv(size=32).reset(seed=0)[0]

@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import render as _render
+from .core import HOME_GAIN_CAP, NO_WAY
 from .floods import FLOOD_TYPES, FloodConfig
 from .generator import BENCHMARK_MAPS_PER_DENSITY, BENCHMARK_SIZES, DENSITIES, benchmark_map
 from .grid import GridMap, check_playable
@@ -52,6 +53,9 @@ class HazardRelocationEnv(gym.Env):
     * ``sonar``: ``Box(1, R, (4,), uint8)``, cells to the nearest obstacle/edge N, E, S, W.
     * ``station``: ``Box(0, 2, (k*k,), uint8)``, per region 2 flooded, 1 flooding within the
       forecast horizon, 0 clear; regions row-major from the north-west.
+    * ``home`` (only with ``SensorConfig(home=True)``): ``Box(0, [8, 15], (2,), uint8)``, the map
+      prior: the first move of the way home through the window on the static map (8: none
+      nearer) and how many moves nearer home it ends (``hazard_sim.core.home_plan``).
 
     ``info["key"]`` is the same observation as compact ``bytes`` for tabular learners.
 
@@ -138,11 +142,15 @@ class HazardRelocationEnv(gym.Env):
 
         n, k, r = self.sensors.window, self.sensors.regions, self.sensors.sonar_range
         self.action_space = spaces.Discrete(N_ACTIONS)
-        self.observation_space = spaces.Dict({
+        spaces_ = {
             "proximity": spaces.Box(0, 2, (n, n), np.uint8),
             "sonar": spaces.Box(1, r, (4,), np.uint8),
             "station": spaces.Box(0, 2, (k * k,), np.uint8),
-        })
+        }
+        if self.sensors.home:  # the map prior: (first move 0-8, gain 0-15 [moves])
+            spaces_["home"] = spaces.Box(np.array([0, 0], np.uint8),
+                                         np.array([NO_WAY, HOME_GAIN_CAP], np.uint8), (2,), np.uint8)
+        self.observation_space = spaces.Dict(spaces_)
 
     # --- maps and worlds ---------------------------------------------------------------------
     def _world(self, index: int) -> HazardWorld:
@@ -205,8 +213,11 @@ class HazardRelocationEnv(gym.Env):
 
     def _obs(self) -> dict:
         w = self.world
-        return {"proximity": w.proximity().copy(), "sonar": w.sonar().copy(),
-                "station": w.station_vector().copy()}
+        obs = {"proximity": w.proximity().copy(), "sonar": w.sonar().copy(),
+               "station": w.station_vector().copy()}
+        if self.sensors.home:
+            obs["home"] = np.array(w.home_plan(), np.uint8)
+        return obs
 
     def _info(self) -> dict:
         w = self.world

@@ -31,7 +31,7 @@ from hazard_sim.replay import run_episode, save_episode
 from hazard_sim.scenario import names
 
 from ..evaluation import cases_of, episode_rng_of, evaluate
-from ..policies import DEFAULT_MEMORY, deployed_policy, make_policy
+from ..policies import DEFAULT_MEMORY, deployed_policy, deploys_shield, make_policy
 from ..qtable import QTableError, check_observation, load_learner, observation_meta
 from ..training import table_scenario
 from ..transfer import INSURANCE_QTABLE, evaluate_maps
@@ -98,8 +98,9 @@ def _main(args) -> int:
 
         def make():
             return deployed_policy(learner, meta, args.memory)
-        name = f"{meta['learner']} from {args.qtable}" + (f" (memory {args.memory})"
-                                                          if args.memory else " (greedy)")
+        name = f"{meta['learner']} from {args.qtable}" + (f" (memory {args.memory}"
+                                                          if args.memory else " (greedy") + \
+            (", shield)" if deploys_shield(meta) else ")")
     else:
         def make():
             return make_policy(args.policy, seed=args.seed)

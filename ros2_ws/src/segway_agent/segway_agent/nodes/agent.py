@@ -55,7 +55,7 @@ from hazard_sim.sensors import observation_key
 from hazard_sim.world import map_prior
 
 from ..phases import Phase, PhaseMachine, Transition
-from ..policies import AStarPolicy, deployed_policy
+from ..policies import AStarPolicy, deployed_policy, deploys_shield
 from ..qtable import QTableError, load_learner
 from .declarations import AGENT
 
@@ -104,7 +104,7 @@ def tables_summary(meta: dict, path: str) -> str:
     return (f"Insurance policy: {meta['learner']} Q-tables from {path} ({meta.get('n_states', '?')} "
             f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station}"
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
-            + ")")
+            + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
 class AgentNode(Node):
