@@ -166,11 +166,11 @@ def test_os_errors_on_load_are_map_errors_naming_the_path(tmp_path, monkeypatch)
         GridMap.load(tmp_path / "missing.map")
     p = tmp_path / "secret.map"
     p.write_text("S.\nS.\n")
-    import hazard_sim.grid as grid
+    import hazard_sim.fileio as fileio  # the one bounded reader (fileio.read_bounded)
 
     def denied(path, *a, **k):  # chmod 0 does not stop root, so the OS error is simulated
         raise PermissionError(13, "Permission denied", str(path))
-    monkeypatch.setattr(grid, "open", denied, raising=False)
+    monkeypatch.setattr(fileio, "open", denied, raising=False)
     with pytest.raises(MapFormatError, match=f"{p}: permission denied"):
         GridMap.load(p)
 

@@ -64,7 +64,7 @@ def test_bad_settings_files_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--settings" in err and "bad.json" in err and "Traceback" not in err
     assert train_main(["--out", str(tmp_path / "y"), "--settings", str(tmp_path / "no")]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    assert "no such settings file" in capsys.readouterr().err  # the one bounded reader
 
 
 def test_merge_keeps_one_group_per_cell(tmp_path):

@@ -9,6 +9,9 @@ removed, so other files and writes in progress are never touched.
 
 An OS error (full disk, read-only folder, a file where a folder should be) is raised with the
 path of the file being written, so the message names it.
+
+Files the project reads (maps, Q-tables, JSON records) go through :func:`read_bounded`: at
+most a given number of bytes, every failure one error of the caller's type naming the file.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 _TMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[a-z0-9_]{8}\.tmp$")
 _LEGACY_TMP = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")  # before the writer's pid
@@ -70,6 +73,33 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             raise _with_path(exc, path) from None
         raise
     return path
+
+
+def read_bounded(path: str | os.PathLike, limit: int, what: str,
+                 error: Callable[[str], Exception], too_big: str | None = None) -> bytes:
+    """The first bytes of ``path``, at most ``limit`` (a pipe works too: the read is bounded).
+
+    Every failure is ``error(message)`` with a message naming the file and ``what`` it should
+    be (``"map file"``): missing, a folder, permission denied, another OS error. With
+    ``too_big`` (the reason, e.g. ``"a map file is at most 1024 x 1024 cells"``) a file of more
+    than ``limit`` bytes is an error too; without it the first ``limit`` bytes are returned (a
+    magic-number check). The one reader of the three bounded formats (maps, Q-tables, JSON)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + (too_big is not None))
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a folder, not a {what}") from None
+    except PermissionError:
+        raise error(f"{path}: permission denied (cannot read the {what})") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    if too_big is not None and len(data) > limit:
+        size = f"{limit >> 20} MiB" if limit >= 1 << 20 else f"{limit} bytes"
+        raise error(f"{path}: larger than {size}; {too_big}")
+    return data
 
 
 def _with_path(exc: OSError, path: Path | None) -> OSError:

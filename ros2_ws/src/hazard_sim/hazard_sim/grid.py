@@ -37,6 +37,7 @@ from typing import Mapping
 
 import numpy as np
 
+from . import fileio
 from .fileio import atomic_write_text
 from .scenario import default_edge
 
@@ -191,22 +192,8 @@ class GridMap:
 def read_bounded(path: str | os.PathLike) -> bytes:
     """The bytes of a map file, at most ``MAX_FILE_BYTES``; every failure is a
     :class:`MapFormatError` naming the file (missing, a folder, unreadable, too big)."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:  # a pipe works too (bounded read)
-            data = fh.read(MAX_FILE_BYTES + 1)
-    except IsADirectoryError:
-        raise MapFormatError(f"{path}: is a folder, not a map file") from None
-    except FileNotFoundError:
-        raise MapFormatError(f"{path}: no such map file") from None
-    except PermissionError:
-        raise MapFormatError(f"{path}: permission denied (cannot read the map file)") from None
-    except OSError as exc:
-        raise MapFormatError(f"{path}: cannot read the map file ({exc.strerror or exc})") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise MapFormatError(f"{path}: larger than {MAX_FILE_BYTES // 2**20} MiB; a map file "
-                             f"is at most {MAX_SIDE} x {MAX_SIDE} cells")
-    return data
+    return fileio.read_bounded(path, MAX_FILE_BYTES, "map file", MapFormatError,
+                               f"a map file is at most {MAX_SIDE} x {MAX_SIDE} cells")
 
 
 def parse_text(text: str, source: str = "<string>") -> dict:

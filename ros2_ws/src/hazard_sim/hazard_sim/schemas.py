@@ -27,7 +27,6 @@ import json
 import os
 import re
 import typing
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, StrictBool, StrictInt, StrictStr,
@@ -71,18 +70,8 @@ def parse_json(text: str | bytes, source: str, allow_nan: bool = False) -> Any:
 def read_json(path: str | os.PathLike, what: str = "file", allow_nan: bool = False) -> Any:
     """Read and parse a JSON file (bounded to :data:`MAX_JSON_BYTES`); every failure, OS
     errors included, is a :class:`SchemaError` naming ``path``."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_JSON_BYTES + 1)
-    except FileNotFoundError:
-        raise SchemaError(f"{path}: cannot read the {what} (no such file)") from None
-    except IsADirectoryError:
-        raise SchemaError(f"{path}: is a folder, not a {what}") from None
-    except OSError as exc:
-        raise SchemaError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
-    if len(data) > MAX_JSON_BYTES:
-        raise SchemaError(f"{path}: larger than {MAX_JSON_BYTES >> 20} MiB; not a {what}")
+    from .fileio import read_bounded
+    data = read_bounded(path, MAX_JSON_BYTES, what, SchemaError, f"not a {what}")
     return parse_json(data, str(path), allow_nan)
 
 

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_sim.fileio import atomic_write_bytes, signals_deferred
+from hazard_sim.fileio import atomic_write_bytes, read_bounded, signals_deferred
 from hazard_sim.schemas import SchemaError, parse_json
 from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS
@@ -176,17 +176,7 @@ MAX_META_BYTES = 64 << 20   # the JSON metadata
 def _open(path):
     """The open ``NpzFile`` (use it in ``with``), or ``QTableError`` naming the file."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4)
-    except FileNotFoundError:
-        raise QTableError(f"{path}: no such Q-table file") from None
-    except IsADirectoryError:
-        raise QTableError(f"{path}: is a folder, not a Q-table file") from None
-    except PermissionError:
-        raise QTableError(f"{path}: permission denied (cannot read the Q-table file)") from None
-    except OSError as exc:
-        raise QTableError(f"{path}: cannot read the Q-table file ({exc.strerror or exc})") from None
+    head = read_bounded(path, 4, "Q-table file", QTableError)  # the zip magic
     if head != b"PK\x03\x04" and head != b"PK\x05\x06":
         raise QTableError(f"{path}: not a Q-table file (not an .npz archive)")
     try:
