@@ -352,7 +352,7 @@ def test_every_parameter_is_a_launch_argument_with_the_nodes_default():
         {"world": {"size": 64}, "station": {}, "agent": {}}
     with pytest.raises(ValueError, match="size must be in"):
         declarations.launch_value("size", "4")
-    with pytest.raises(ValueError, match="tick_rate must be a number, got 'fast'"):
+    with pytest.raises(ValueError, match=r"tick_rate must be a number \[Hz\], got 'fast'"):  # the CLI's words
         declarations.launch_value("tick_rate", "fast")
     why = declarations.unknown_arguments({"flod_type": "E", "size": "32", "namespace": ""})
     assert "'flod_type'" in why and "did you mean 'flood_type'" in why

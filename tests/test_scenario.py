@@ -149,7 +149,9 @@ def test_the_engine_has_no_import_cycle():
 
     import hazard_sim
     graph = _imports_among(Path(hazard_sim.__file__).parent)
-    assert graph["hazard_sim.scenario"] == set(), graph["hazard_sim.scenario"]
+    # the declarations import only the value parser, itself a leaf
+    assert graph["hazard_sim.scenario"] <= {"hazard_sim.values"}, graph["hazard_sim.scenario"]
+    assert graph["hazard_sim.values"] == set(), graph["hazard_sim.values"]
     assert "hazard_sim.build" in graph["hazard_sim.nodes.world"]  # the analysis sees imports
     assert _cycle(graph) is None, " -> ".join(_cycle(graph))
 

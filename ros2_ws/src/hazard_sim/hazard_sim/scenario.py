@@ -27,6 +27,8 @@ import numbers
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any, Iterable, Mapping
 
+from . import values
+
 # Names the rest of the engine shares (one declaration each).
 FLOOD_TYPES = {"A": "central ping", "B": "top-right ping", "C": "bottom-right ping",
                "D": "linear front", "E": "random pings"}
@@ -81,6 +83,12 @@ class Setting:
         if self.zero:
             text += f"; 0 = {self.zero}"
         return text
+
+    def parse(self, text: str, where: str = "") -> Any:
+        """A value given as text (a command-line option, a launch argument, a ROS parameter
+        string) as the setting's kind, checked (:meth:`check`); ``ValueError`` naming
+        ``where`` (default the setting). The one parser: :func:`hazard_sim.values.parse`."""
+        return self.check(values.parse(self.kind, text, where or self.name, self.unit), where)
 
     def check(self, value: Any, where: str = "") -> Any:
         """``value`` converted to the setting's type, or ``ValueError`` naming the setting, the
@@ -239,12 +247,11 @@ def check(name: str, value: Any, where: str = "") -> Any:
 
 # --- command line --------------------------------------------------------------------------------
 def _bool(text: str) -> bool:
-    t = text.strip().lower()
-    if t in ("1", "true", "yes", "on"):
-        return True
-    if t in ("0", "false", "no", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+    """A boolean for argparse (``type=``): :func:`hazard_sim.values.parse_bool`."""
+    try:
+        return values.parse_bool(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("value ")) from None
 
 
 def arg_type(name: str):
@@ -256,17 +263,8 @@ def arg_type(name: str):
         return _bool
 
     def parse(text: str):
-        if s.kind is str:
-            value: Any = text
-        else:
-            try:
-                value = s.kind(text)
-            except ValueError:
-                want = "an integer" if s.kind is int else "a number"
-                unit = f" [{s.unit}]" if s.unit else ""
-                raise argparse.ArgumentTypeError(f"must be {want}{unit}, got {text!r}") from None
         try:
-            return s.check(value)
+            return s.parse(text)
         except ValueError as exc:  # "<name> must be ...": argparse already names the option
             raise argparse.ArgumentTypeError(str(exc).removeprefix(s.name + " ")) from None
 

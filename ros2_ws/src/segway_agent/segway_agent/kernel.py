@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import time
 from typing import Any, NamedTuple
 
@@ -55,6 +54,7 @@ from hazard_sim.core import FAILED, RUNNING, SUCCEEDED, TIMED_OUT, RewardTerms
 from hazard_sim.floods import NEVER, disc_stencil
 from hazard_sim.grid import HAZARD as HAZARD_CODE
 from hazard_sim.sensors import PLAN_ORDER, ObservationStation
+from hazard_sim.values import env_flag
 from hazard_sim.world import ACTIONS
 
 numba: Any
@@ -86,7 +86,9 @@ CLOSED = -1  # a stamped field's obstacles and safe cells: below every arrival, 
 
 
 def disabled_by_env() -> bool:
-    return os.environ.get("HAZARD_KERNEL", "1").strip().lower() in ("0", "false", "no", "off")
+    """``HAZARD_KERNEL`` says false (the one boolean parser: ``0``, ``false``, ``no``, ``off``;
+    a word that is no boolean is a ``ValueError`` naming the variable)."""
+    return not env_flag("HAZARD_KERNEL", True)
 
 
 def available() -> bool:

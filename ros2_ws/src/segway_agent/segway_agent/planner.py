@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +47,7 @@ import numpy as np
 
 from hazard_sim.floods import NEVER
 from hazard_sim.grid import HAZARD, OBSTACLE
+from hazard_sim.values import env_flag
 from hazard_sim.gridgraph import (ACTION_OF, N_ACTIONS, chebyshev_distance_to, dilate,
                                   neighbours, step_cost)
 
@@ -68,8 +68,7 @@ def _njit(f):
 def compiled() -> bool:
     """Whether :func:`plan` runs the compiled search (numba imports and ``HAZARD_KERNEL`` does
     not say 0, the project's switch for its Python loops)."""
-    return numba is not None and os.environ.get("HAZARD_KERNEL", "1").strip().lower() not in (
-        "0", "false", "no", "off")
+    return numba is not None and env_flag("HAZARD_KERNEL", True)
 
 
 @dataclass

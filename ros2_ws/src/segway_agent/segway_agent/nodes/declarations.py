@@ -20,6 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hazard_sim import values
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.nodes.common.declarations import STATION, WORLD, node_setting, with_close_names
 from hazard_sim.scenario import Setting, params_yaml
@@ -72,29 +73,21 @@ LAUNCH_ARGUMENTS = _launch_arguments()
 
 
 def parse_bool(arg: str, text: str) -> bool:
-    low = text.strip().lower()
-    if low not in ("true", "false", "1", "0"):
-        raise ValueError(f"launch argument {arg} must be true or false, got {text!r}")
-    return low in ("true", "1")
+    """A boolean launch argument (``use_sim_time``, ``use_rviz``): the one boolean parser,
+    :func:`hazard_sim.values.parse_bool`."""
+    try:
+        return values.parse_bool(text, arg)
+    except ValueError as exc:
+        raise ValueError(f"launch argument {exc}") from None
 
 
 def launch_value(arg: str, text: str):
     """A launch argument's text as its parameter's type, checked against its declaration;
-    ``ValueError`` naming the argument and the value."""
+    ``ValueError`` naming the argument and the value (:meth:`Setting.parse`, the parser of
+    every front end)."""
     _, setting = LAUNCH_ARGUMENTS[arg]
-    kind = setting.kind
-    if kind is bool:
-        value = parse_bool(arg, text)
-    elif kind is str:
-        value = text
-    else:
-        try:
-            value = int(text) if kind is int else float(text)
-        except ValueError:
-            want = "an integer" if kind is int else "a number"
-            raise ValueError(f"launch argument {arg} must be {want}, got {text!r}") from None
     try:
-        return setting.check(value, where=arg)
+        return setting.parse(text, where=arg)
     except ValueError as exc:
         raise ValueError(f"launch argument {exc}") from None
 

@@ -23,6 +23,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ... import values
 from ...scenario import Setting
 from .declarations import with_close_names
 
@@ -46,11 +47,19 @@ ROS_PREFIXES = ("qos_overrides.",)
 
 def normalize_one(s: Setting | None, p: Parameter) -> Parameter:
     """An int for a float setting as that float; a string choice given in another case as the
-    choice (``e`` -> ``E``, ``Dense`` -> ``dense``). Anything else unchanged (check refuses it)."""
+    choice (``e`` -> ``E``, ``Dense`` -> ``dense``); for a boolean setting a string or an int
+    the one value parser reads as a boolean (``'yes'``, ``1``: :func:`hazard_sim.values.parse_bool`,
+    the words of the command line and the launch file). Anything else unchanged (check
+    refuses it)."""
     if s is None:
         return p
     if s.kind is float and p.type_ == Parameter.Type.INTEGER:
         return Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+    if s.kind is bool and p.type_ in (Parameter.Type.STRING, Parameter.Type.INTEGER):
+        try:
+            return Parameter(p.name, Parameter.Type.BOOL, values.parse_bool(str(p.value)))
+        except ValueError:
+            return p
     if s.choices and p.type_ == Parameter.Type.STRING and p.value not in s.choices:
         same = [c for c in s.choices if c.lower() == p.value.strip().lower()]
         if len(same) == 1:
