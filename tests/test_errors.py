@@ -376,3 +376,39 @@ def test_a_ctrl_c_a_library_turns_into_another_error_still_stops_as_interrupted(
     finally:
         signal.signal(signal.SIGINT, outer)
     assert "interrupted" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("tool", ["tune", "flood_speed"])
+def test_tune_and_flood_speed_take_the_one_error_path(tmp_path, capsys, tool):
+    """Both went around hazard_sim.clierrors.main: an --out that is a file was an OS error's
+    traceback, a count of 0 was taken (tune: --trials 0 ran nothing), and SIGTERM had no
+    status of its own."""
+    import importlib
+    main = importlib.import_module(f"segway_agent.cli.{tool}").main
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    short = ["--size", "16", "--floods", "A", "--iterations", "1", "--pairs", "1"]
+    short += ["--trials", "1", "--workers", "1"] if tool == "tune" else [
+        "--speeds", "0.5", "--methods", "a*"]
+    assert main(short + ["--out", str(a_file)]) == 2
+    _one_line_error(capsys, f"error: --out {a_file}: {a_file} is a file, not a folder")
+    assert main(short + ["--iterations", "0", "--out", str(tmp_path / "o")]) == 2
+    _one_line_error(capsys, "error: argument --iterations: expected an integer >= 1, got '0'")
+    if tool == "flood_speed":
+        assert main(short + ["--speeds", "-1", "--out", str(tmp_path / "o")]) == 2
+        _one_line_error(capsys, "error: argument --speeds: expected a finite number in (0.0, 100.0]")
+    assert main(["--help"]) == 0
+
+
+def test_every_tool_main_takes_the_one_error_path():
+    """Each segway_agent.cli tool's main runs through hazard_sim.clierrors.main (the demo
+    parses ROS arguments first, the transfer tool is another branch's)."""
+    import inspect
+    import pkgutil
+
+    import segway_agent.cli
+    for m in pkgutil.iter_modules(segway_agent.cli.__path__):
+        if m.name in ("options", "demo", "__init__"):
+            continue
+        mod = __import__(f"segway_agent.cli.{m.name}", fromlist=["main"])
+        assert "cli_main(" in inspect.getsource(mod.main), m.name

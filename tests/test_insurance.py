@@ -205,7 +205,7 @@ def test_flood_speed_tool(tmp_path, capsys):
         (s, m) for s in ("0.5", "1.5") for m in ("a*", "a*-now", "double-q", "q-learning")}
     assert (tmp_path / "flood_speed.png").stat().st_size > 1000
     assert main(argv[:5] + ["0"] + argv[7:]) == 2
-    assert "--speeds must be > 0" in capsys.readouterr().err
+    assert "argument --speeds: expected a finite number in (0.0, 100.0], got '0'" in capsys.readouterr().err
 
 
 def test_benchmark_cells_option():

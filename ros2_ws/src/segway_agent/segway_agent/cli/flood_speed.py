@@ -24,14 +24,16 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from hazard_sim.clierrors import out_path
+from hazard_sim import scenario
+from hazard_sim.clierrors import check_output_folder, float_range, int_range, out_path
+from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.scenario import DEFAULT_SPEED, FLOOD_TYPES
 
 from ..evaluation import SPLITS, evaluate
 from ..policies import LearnedPolicy, make_policy
 from ..training import DEFAULT_LEARNER, TrainConfig, train
-from .options import (add_memory_argument, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
+from .options import (MAX_PAIRS, add_memory_argument, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
                       learner_config_of, scenario_of)
 
 METHODS = ("a*", "a*-now", "double-q", "q-learning")
@@ -44,11 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="flood_speed", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=list(FLOOD_TYPES))
-    ap.add_argument("--speeds", type=float, nargs="+", default=[0.25, 0.5, 0.75, 1.0, 1.25],
+    ap.add_argument("--speeds", type=float_range(0.0, scenario.SETTINGS["flood_speed"].high,
+                                                 low_open=True),
+                    nargs="+", default=[0.25, 0.5, 0.75, 1.0, 1.25],
                     help="flood speeds to study [cells/tick], each > 0")
     ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
-    ap.add_argument("--iterations", type=int, default=1000, help="training iterations per point")
-    ap.add_argument("--pairs", type=int, default=50, help="pairs per map to evaluate")
+    ap.add_argument("--iterations", type=int_range(1), default=1000,
+                    help="training iterations per point")
+    ap.add_argument("--pairs", type=int_range(1, MAX_PAIRS), default=50,
+                    help="pairs per map to evaluate")
     ap.add_argument("--split", choices=SPLITS, default="validation")
     add_memory_argument(ap, default=0, help="learned policies' loop-breaking memory [steps] "
                                             "(default 0: greedy)")
@@ -99,17 +105,18 @@ def write(rows: list[dict], out: Path, title: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    bad = [s for s in args.speeds if not s > 0]
-    if bad:
-        print(f"error: --speeds must be > 0, got {bad[0]}", file=sys.stderr)
-        return 2
-    try:
-        base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
-                           learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    """Exit status: 0 done, 2 a bad argument, file or OS error (one line), 130 on Ctrl-C
+    (143 on SIGTERM) with the points finished so far written: the one error path of the tools
+    (:func:`hazard_sim.clierrors.main`)."""
+    return cli_main(build_parser(), argv, _main,
+                    lambda a: f"interrupted: {a.out / 'flood_speed.csv'} holds the points "
+                              f"finished so far")
+
+
+def _main(args) -> int:
+    base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
+                       learner_config=learner_config_of(args, DEFAULT_LEARNER), seed=args.seed)
+    check_output_folder(args.out, "--out")
     args.out.mkdir(parents=True, exist_ok=True)
     lc = base.learner_config
     title = (f"{base.size}x{base.size} {base.density}, {args.split} pairs ({args.pairs} per map); "

@@ -21,7 +21,6 @@ replayed into the study when the same command runs again (resume). Outputs: ``tr
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import io
 import json
@@ -29,10 +28,11 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from hazard_sim.clierrors import out_path, restore_excepthook
-from hazard_sim.fileio import FolderInUse, atomic_write_text, folder_lock
+from hazard_sim.clierrors import CliError, check_output_folder, error_message, int_range, out_path
+from hazard_sim.clierrors import main as cli_main
+from hazard_sim.fileio import atomic_write_text, folder_lock
 from hazard_sim.floods import FLOOD_TYPES
-from hazard_sim.schemas import SchemaError, parse_json
+from hazard_sim.schemas import parse_json
 
 from ..backends import BACKENDS, TaskFailed, make_backend
 from ..evaluation import evaluate
@@ -93,60 +93,61 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=["A"],
                     help="flood types a trial trains and is scored on (default A)")
-    ap.add_argument("--trials", type=int, default=16, help="trials in all (default 16)")
-    ap.add_argument("--iterations", type=int, default=300,
+    ap.add_argument("--trials", type=int_range(1), default=16, help="trials in all (default 16)")
+    ap.add_argument("--iterations", type=int_range(1), default=300,
                     help="training iterations per trial and flood (default 300)")
-    ap.add_argument("--pairs", type=int, default=20, help="validation pairs per map (default 20)")
+    ap.add_argument("--pairs", type=int_range(1), default=20,
+                    help="validation pairs per map (default 20)")
     ap.add_argument("--space", nargs="+", choices=sorted(SPACE), default=sorted(SPACE),
                     help="settings to search (default all)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the sampler and of training")
     ap.add_argument("--backend", choices=BACKENDS, default="process")
     ap.add_argument("--address", help="with --backend ray: join the cluster at HOST:PORT")
-    ap.add_argument("--workers", type=int, default=2, help="trials at a time (default 2)")
+    ap.add_argument("--workers", type=int_range(1), default=2, help="trials at a time (default 2)")
     ap.add_argument("--out", type=out_path, required=True)
     add_scenario_arguments(ap, skip=("map_index", "flood_type"))
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Exit status: 0 done, 2 a bad argument, a folder in use or a failed trial, 130 on
-    Ctrl-C."""
-    restore_excepthook()  # the imports are done (see hazard_sim.clierrors)
-    with contextlib.ExitStack() as stack:
-        try:
-            return _main(argv, stack)
-        except FolderInUse as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+    """Exit status: 0 done, 2 a bad argument, file or OS error, a folder in use or a failed
+    trial (one line), 130 on Ctrl-C (143 on SIGTERM) with the finished trials kept: the one
+    error path of the tools (:func:`hazard_sim.clierrors.main`)."""
+    return cli_main(build_parser(), argv, _main, _interrupted)
 
 
-def _main(argv: list[str] | None, stack: contextlib.ExitStack) -> int:
-    args = build_parser().parse_args(argv)
-    for name in ("trials", "iterations", "pairs", "workers"):
-        if getattr(args, name) < 1:
-            print(f"error: argument --{name}: must be >= 1, got {getattr(args, name)}", file=sys.stderr)
-            return 2
+def _interrupted(args) -> str:
+    """What an interrupted search kept, read from its log on disk."""
+    log = args.out / "trials.jsonl"
+    try:
+        kept = max(0, len(log.read_text().splitlines()) - 1)
+    except OSError:
+        kept = 0
+    return f"interrupted: {kept} trials kept in {log}; run the same command to resume"
+
+
+def _main(args) -> int:
     try:
         import optuna
     except ImportError:
-        print("error: tune needs Optuna: pip install -r requirements-sweeps.txt", file=sys.stderr)
-        return 2
+        raise CliError("tune needs Optuna: pip install -r requirements-sweeps.txt") from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    try:
-        base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
-                           learner_config=DEFAULT_LEARNER, seed=args.seed,
-                           map_files=map_files_of(args))
-        cases = map_set_of(args, base.scenario) if base.map_files else None
-        if cases:  # the group best.json is for: the maps' side and nearest density
-            base = replace(base, scenario=base.scenario.with_(
-                size=max(c.size for c in cases), density=cases[0].density))
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    base = TrainConfig(scenario=scenario_of(args), iterations=args.iterations,
+                       learner_config=DEFAULT_LEARNER, seed=args.seed,
+                       map_files=map_files_of(args))
+    cases = map_set_of(args, base.scenario) if base.map_files else None
+    if cases:  # the group best.json is for: the maps' side and nearest density
+        base = replace(base, scenario=base.scenario.with_(
+            size=max(c.size for c in cases), density=cases[0].density))
+    check_output_folder(args.out, "--out")
+    args.out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(args.out, "tune"):  # the only writer of --out
+        return _search(args, optuna, base)
+
+
+def _search(args, optuna, base: TrainConfig) -> int:
     space = {k: SPACE[k] for k in args.space}
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    stack.enter_context(folder_lock(out, "tune"))  # the only writer of --out
     header = {"size": base.scenario.size, "density": base.scenario.density, "floods": args.floods,
               "iterations": args.iterations, "pairs": args.pairs, "seed": args.seed,
               "space": {k: list(v) for k, v in space.items()}, "train": base.to_dict()}
@@ -154,16 +155,10 @@ def _main(argv: list[str] | None, stack: contextlib.ExitStack) -> int:
     done: list[dict] = []
     if log.exists():
         lines = log.read_text().splitlines()
-        try:
-            first = parse_json(lines[0], f"{log}: line 1") if lines else None
-            if first != json.loads(json.dumps(header)):
-                print(f"error: {out} holds a search with other settings; use another --out",
-                      file=sys.stderr)
-                return 2
-            done = load_trials(lines[1:], str(log), space, args.floods)
-        except SchemaError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+        first = parse_json(lines[0], f"{log}: line 1") if lines else None
+        if first != json.loads(json.dumps(header)):
+            raise CliError(f"{out} holds a search with other settings; use another --out")
+        done = load_trials(lines[1:], str(log), space, args.floods)
     else:
         atomic_write_text(log, json.dumps(header) + "\n")
 
@@ -193,13 +188,10 @@ def _main(argv: list[str] | None, stack: contextlib.ExitStack) -> int:
                         fh.write(json.dumps(rec) + "\n")
                     print(f"  trial {rec['number']:3d}: score {rec['score']:.3f} "
                           + " ".join(f"{k}={v:.4g}" for k, v in rec["params"].items()))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {len(done)} trials kept in {log}; run the same command to resume",
-              file=sys.stderr)
-        return 130
-    except (TaskFailed, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except TaskFailed as exc:  # a trial's expected failure is one line, a bug its traceback
+        if error_message(exc.error) is None:
+            raise exc.error from None
+        raise CliError(f"trial {exc.index}: {error_message(exc.error)}") from None
     best = max(done, key=lambda r: (r["score"], -r["number"]))
     chosen = apply_params(base, best["params"])
     settings = {"format": "hazard-relocation-settings", "version": 1,
