@@ -109,30 +109,30 @@ def _one_line_error(capsys, text):
 
 
 BAD_ARGUMENTS = [
-    ("evaluate", ["--policy", "random", "--pairs", "0"], "argument --pairs: expected an integer in [1, 100], got '0'"),
-    ("evaluate", ["--policy", "random", "--pairs", "101"], "argument --pairs: expected an integer in [1, 100]"),
-    ("evaluate", ["--policy", "random", "--maps", "10"], "argument --maps: expected an integer in [0, 9]"),
-    ("evaluate", ["--policy", "random", "--seed", "-5"], "argument --seed: expected an integer >= 0, got '-5'"),
+    ("evaluate", ["--policy", "random", "--pairs", "0"], "argument --pairs: must be in [1, 100], got 0"),
+    ("evaluate", ["--policy", "random", "--pairs", "101"], "argument --pairs: must be in [1, 100]"),
+    ("evaluate", ["--policy", "random", "--maps", "10"], "argument --maps: must be in [0, 9], got 10"),
+    ("evaluate", ["--policy", "random", "--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
     ("train", ["--out", "x", "--checkpoint-every", "-1"], "argument --checkpoint-every: expected an integer >= 0"),
     ("train", ["--out", "x", "--eval-pairs", "101"],
-     "argument --eval-pairs: expected an integer in [0, 100] (0 = skip), got '101'"),
-    ("train", ["--out", "x", "--seed", "-5"], "argument --seed: expected an integer >= 0"),
-    ("train", ["--out", "x", "--iterations", "0"], "argument --iterations: expected an integer >= 1"),
-    ("train", ["--out", "x", "--alpha", "3"], "argument --alpha: alpha must be in (0, 1], got 3.0"),
+     "argument --eval-pairs: must be in [0, 100], got 101"),
+    ("train", ["--out", "x", "--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
+    ("train", ["--out", "x", "--iterations", "0"], "argument --iterations: must be >= 1, got 0"),
+    ("train", ["--out", "x", "--alpha", "3"], "argument --alpha: must be in (0, 1], got 3.0"),
     ("train", ["--out", "x", "--flood-speed", "-1"],
      "argument --flood-speed: must be in [0, 100] [cells/tick], got -1.0"),
     ("train", ["--out", "x", "--size", "7"], "argument --size: must be in [8, 1024] [cells], got 7"),
     ("train", ["--out", "x", "--window", "2.5"], "argument --window: must be an integer [cells], got '2.5'"),
-    ("benchmark", ["--iterations", "0"], "argument --iterations: expected an integer >= 1, got '0'"),
-    ("benchmark", ["--pairs", "0"], "argument --pairs: expected an integer in [1, 100], got '0'"),
-    ("benchmark", ["--pairs", "-1"], "argument --pairs: expected an integer in [1, 100], got '-1'"),
+    ("benchmark", ["--iterations", "0"], "argument --iterations: must be >= 1, got 0"),
+    ("benchmark", ["--pairs", "0"], "argument --pairs: must be in [1, 100], got 0"),
+    ("benchmark", ["--pairs", "-1"], "argument --pairs: must be in [1, 100], got -1"),
     ("benchmark", ["--sizes", "7"], "argument --sizes: must be in [8, 1024] [cells], got 7"),
     ("benchmark", ["--workers", "0"], "argument --workers: expected an integer in [1, 256], got '0'"),
-    ("benchmark", ["--seed", "-5"], "argument --seed: expected an integer >= 0"),
+    ("benchmark", ["--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
     ("hazard_sim", ["show", "--tick", "-1"], "argument --tick: expected an integer in [0, 100000]"),
     ("hazard_sim", ["show", "--flood-speed", "-1"], "argument --flood-speed: must be in [0, 100]"),
     ("hazard_sim", ["replay", "--fps", "0"], "argument --fps: expected a finite number in (0, 1000]"),
-    ("hazard_sim", ["generate", "--seed", "-5"], "argument --seed: expected an integer >= 0"),
+    ("hazard_sim", ["generate", "--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
 ]
 
 
@@ -393,7 +393,7 @@ def test_tune_and_flood_speed_take_the_one_error_path(tmp_path, capsys, tool):
     assert main(short + ["--out", str(a_file)]) == 2
     _one_line_error(capsys, f"error: --out {a_file}: {a_file} is a file, not a folder")
     assert main(short + ["--iterations", "0", "--out", str(tmp_path / "o")]) == 2
-    _one_line_error(capsys, "error: argument --iterations: expected an integer >= 1, got '0'")
+    _one_line_error(capsys, "error: argument --iterations: must be >= 1, got 0")
     if tool == "flood_speed":
         assert main(short + ["--speeds", "-1", "--out", str(tmp_path / "o")]) == 2
         _one_line_error(capsys, "error: argument --speeds: expected a finite number in (0.0, 100.0]")

@@ -236,7 +236,7 @@ def test_train_cli(tmp_path, capsys):
     assert train_main(argv + ["--no-resume"]) == 2
     assert "already holds a run" in capsys.readouterr().err
     assert train_main(["--size", "16", "--out", str(tmp_path / "x"), "--alpha", "3", "--quiet"]) == 2
-    assert "alpha must be in" in capsys.readouterr().err
+    assert "argument --alpha: must be in (0, 1]" in capsys.readouterr().err
     assert train_main(argv[:-2] + ["--checkpoint-seconds", "-1"]) == 2
     assert "--checkpoint-seconds: expected a finite number >= 0.0, got '-1'" in capsys.readouterr().err
 

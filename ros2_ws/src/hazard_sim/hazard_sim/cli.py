@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, render, scenario
-from .clierrors import SEED, check_output_file, check_output_folder, float_range, int_range
+from . import build, render, runs, scenario
+from .clierrors import check_output_file, check_output_folder, float_range, int_range
 from .clierrors import main as cli_main
 from .floods import FLOOD_TYPES, FloodConfig
 from .generator import benchmark_map, generate_map
@@ -126,7 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenario.add_arguments(p, groups=("map",), skip=("map_file",))
     p.add_argument("--height", type=scenario.arg_type("size"),
                    help="height [cells] (default: the --size)")
-    p.add_argument("--seed", type=SEED, default=0)
+    runs.add_argument(p, runs.SEED)
     p.add_argument("--benchmark", action="store_true", help="the benchmark map --map-index instead")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     p.set_defaults(func=cmd_generate)
@@ -135,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_map_args(p)
     _add_flood_args(p)
     p.add_argument("--tick", type=int_range(0, 100_000), default=0)
-    p.add_argument("--seed", type=SEED, default=0)
+    runs.add_argument(p, runs.SEED)
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("replay", help="run one episode and write a GIF")
@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_flood_args(p)
     scenario.add_arguments(p, groups=("episode",))
     p.add_argument("--policy", choices=("flee", "random"), default="flee")
-    p.add_argument("--seed", type=SEED, default=0)
+    runs.add_argument(p, runs.SEED)
     p.add_argument("--gif", type=Path)
     p.add_argument("--frames", type=Path, help="folder for one PNG per tick")
     p.add_argument("--fps", type=float_range(0, 1000, low_open=True), default=8.0)
@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("figure", help="a map with each flood type, as one PNG")
     _add_map_args(p)
     p.add_argument("--tick", type=int_range(0, 100_000), default=24)
-    p.add_argument("--seed", type=SEED, default=3)
+    runs.add_argument(p, runs.SEED, "figure")
     p.add_argument("-o", "--output", type=Path, default=Path("floods.png"))
     p.set_defaults(func=cmd_figure)
     return ap

@@ -35,14 +35,14 @@ from pathlib import Path
 import numpy as np
 
 from .grid import GridMap
+from .runs import MAPS_PER_DENSITY, PAIRS_PER_MAP, SEED
 from .scenario import DENSITY_NAMES, default_edge  # noqa: F401  (default_edge: re-exported)
 
 DENSITIES = dict(zip(DENSITY_NAMES, (0.12, 0.30)))  # obstacle fraction per density name
 DEBRIS_SHARE = 0.20
 BENCHMARK_SIZES = (32, 64, 128)
-BENCHMARK_MAPS_PER_DENSITY = 10
+BENCHMARK_MAPS_PER_DENSITY = MAPS_PER_DENSITY  # declared with the run settings (hazard_sim.runs)
 POOL_SIZE = 1000
-PAIRS_PER_MAP = 100
 BENCHMARK_ENTROPY = 20_240_229  # root of every benchmark seed; changing it changes the benchmark
 FILE_ENTROPY = 0xF11E  # beside BENCHMARK_ENTROPY: the seed word of a map file's pools and pairs
 MIN_SIZE = 8
@@ -71,7 +71,8 @@ def _check_shape(width, height, density: str, edge) -> tuple[int, int, float, in
 
 
 def generate_map(width: int, height: int | None = None, density: str = "sparse",
-                 seed: int | np.random.SeedSequence = 0, edge: int | None = None) -> GridMap:
+                 seed: int | np.random.SeedSequence = SEED.default,
+                 edge: int | None = None) -> GridMap:
     """Generate a solvable city map of ``width`` x ``height`` (default square) cells.
 
     ``seed`` is an int or a ``SeedSequence``; the same arguments always give the same map.
@@ -292,7 +293,8 @@ STYLES = ("blocks", "streets")  # generate_map's rectangular city / generate_str
 
 
 def generate_streets(width: int, height: int | None = None, density: str = "sparse",
-                     seed: int | np.random.SeedSequence = 0, edge: int | None = None) -> GridMap:
+                     seed: int | np.random.SeedSequence = SEED.default,
+                     edge: int | None = None) -> GridMap:
     """An irregular street map, shaped like the street maps of real cities: buildings are
     rotated rectangles (half-sides 1 .. max(3, n/10) cells, any angle) that may overlap, so
     blocks come in every size and shape, streets run at any angle and narrow, and overlapping

@@ -52,9 +52,13 @@ def default_edge(width: int) -> int:
 class Setting:
     """The declaration of one setting.
 
-    kind: ``int``, ``float``, ``str`` or ``bool``. low/high: inclusive range (numbers).
-    choices: allowed strings. zero: what ``0`` stands for (a "use the default" sentinel).
-    group: where it belongs (:data:`GROUPS`); help text and unit are shown by every front end.
+    kind: ``int``, ``float``, ``str`` or ``bool``. low/high: inclusive range (numbers; either
+    end ``None`` = open-ended, ``low_open``: ``low`` itself excluded). choices: allowed strings.
+    zero: what ``0`` stands for (a "use the default" sentinel). many: the value is a tuple of
+    one or more such values (``--maps 0 3``). group: where it belongs (:data:`GROUPS`, or
+    ``learner``, ``run``, ``node``); help text and unit are shown by every front end.
+    tools: ``((tool, default, why), ...)``: a tool whose default differs from ``default``, and
+    why; :meth:`default_for` is the only way a tool takes another default.
     """
 
     name: str
@@ -67,19 +71,44 @@ class Setting:
     high: float | None = None
     choices: tuple[str, ...] | None = None
     zero: str = ""
+    low_open: bool = False
+    many: bool = False
+    tools: tuple[tuple[str, Any, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        for tool, value, why in self.tools:
+            if not why.strip():
+                raise ValueError(f"{self.name}: the {tool} default {value!r} needs its reason")
+            self.check(value, f"{self.name} ({tool} default)")
+        self.check(self.default)
 
     @property
     def flag(self) -> str:
         """The command-line option: ``flood_speed`` -> ``--flood-speed``."""
         return "--" + self.name.replace("_", "-")
 
+    def default_for(self, tool: str) -> Any:
+        """The default ``tool`` uses: its declared one (see ``tools``), else ``default``."""
+        return next((value for t, value, _ in self.tools if t == tool), self.default)
+
+    def _range(self) -> str:
+        if self.low is not None and self.high is not None:
+            return f"{'(' if self.low_open else '['}{_fmt(self.low)}, {_fmt(self.high)}]"
+        if self.low is not None:
+            return f"{'>' if self.low_open else '>='} {_fmt(self.low)}"
+        if self.high is not None:
+            return f"<= {_fmt(self.high)}"
+        return ""
+
     def describe(self) -> str:
         """One line for ``--help``, ``ros2 param describe`` and the launch file."""
         text = self.help + (f" [{self.unit}]" if self.unit else "")
         if self.choices:
             text += f"; one of {', '.join(self.choices)}"
-        elif self.low is not None:
+        elif self.low is not None and self.high is not None and not self.low_open:
             text += f"; {_fmt(self.low)}-{_fmt(self.high)}"
+        elif self._range():
+            text += f"; {self._range()}"
         if self.zero:
             text += f"; 0 = {self.zero}"
         return text
@@ -92,7 +121,14 @@ class Setting:
 
     def check(self, value: Any, where: str = "") -> Any:
         """``value`` converted to the setting's type, or ``ValueError`` naming the setting, the
-        value, the unit and the range."""
+        value, the unit and the range (``many``: a non-empty tuple of such values)."""
+        if self.many:
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__") or not value:
+                raise ValueError(f"{where or self.name} must be one or more values, got {value!r}")
+            return tuple(self._check_one(v, where) for v in value)
+        return self._check_one(value, where)
+
+    def _check_one(self, value: Any, where: str = "") -> Any:
         label = where or self.name
         unit = f" [{self.unit}]" if self.unit else ""
         if self.kind is bool:
@@ -113,10 +149,14 @@ class Setting:
                 (self.kind is int and math.isfinite(number) and not number.is_integer()):
             want = "an integer" if self.kind is int else "a number"
             raise ValueError(f"{label} must be {want}{unit}, got {_show(value)}")
-        if not math.isfinite(number) or (self.low is not None and self.high is not None
-                                         and not self.low <= number <= self.high):
-            raise ValueError(f"{label} must be in [{_fmt(self.low)}, {_fmt(self.high)}]{unit}, "
-                             f"got {_show(value)}")
+        below = self.low is not None and (number <= self.low if self.low_open else number < self.low)
+        above = self.high is not None and number > self.high
+        if not math.isfinite(number) or below or above:
+            if self.low is not None and self.high is not None:
+                where_ = f"in {self._range()}"
+            else:
+                where_ = self._range() or "finite"
+            raise ValueError(f"{label} must be {where_}{unit}, got {_show(value)}")
         return int(number) if self.kind is int else number
 
 
@@ -258,13 +298,19 @@ def arg_type(name: str):
     """An argparse ``type=`` for setting ``name``: parses the text as the setting's kind and
     checks its range, so a bad value is argparse's own one-line
     ``error: argument --flood-speed: must be in [0, 100] [cells/tick], got -1.0`` (exit 2)."""
-    s = SETTINGS[name]
+    return setting_type(SETTINGS[name])
+
+
+def setting_type(s: Setting):
+    """An argparse ``type=`` for any declaration ``s`` (scenario, run, learner): the one value
+    parser (:meth:`Setting.parse`), the message without the name argparse already gives."""
     if s.kind is bool:
         return _bool
 
     def parse(text: str):
         try:
-            return s.parse(text)
+            value = values.parse(s.kind, text, s.name, s.unit)
+            return s._check_one(value) if s.many else s.check(value)
         except ValueError as exc:  # "<name> must be ...": argparse already names the option
             raise argparse.ArgumentTypeError(str(exc).removeprefix(s.name + " ")) from None
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from hazard_sim import build
 from hazard_sim.generator import FILE_ENTROPY, BenchmarkMap, benchmark_map
+from hazard_sim.runs import MAPS, PAIRS, SEED
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import HazardWorld, Status
 
@@ -145,8 +146,9 @@ def _on_kernel(policy: Policy, kernel: bool | None, world: HazardWorld) -> bool:
     return use_kernel(policy.learner, kernel, [world])
 
 
-def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pairs: int = 100,
-             seed: int = 0, split: str = "standard", kernel: bool | None = None) -> EvalResult:
+def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
+             pairs: int = PAIRS.default, seed: int = SEED.default, split: str = "standard",
+             kernel: bool | None = None) -> EvalResult:
     """Run ``make()``'s policy on ``pairs`` standard (or validation) pairs of each map in
     ``maps`` (benchmark indices of the scenario's size and density, or map files'
     :class:`BenchmarkMap` s, see :func:`cases_of`), under its flood, sensors, rewards and

@@ -80,10 +80,11 @@ from __future__ import annotations
 import math
 import random
 from operator import add
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Callable, Hashable, Sequence
 
 from hazard_sim.config import check_known
+from hazard_sim.scenario import Setting
 
 State = Hashable
 UPDATE_RULES = ("random", "alternate")
@@ -97,29 +98,46 @@ def backoff_levels(backoff: str) -> int:
     return 1 if backoff == "none" else 1 + len(backoff.split("+"))
 
 
-def _opt(default, help: str, **extra):
-    """A learner setting: its default and the help text the command-line tools show."""
-    return field(default=default, metadata={"help": help, **extra})
+def _opt(name: str, default, help: str, train=None, why: str = "", **range_):
+    """A learner setting: a dataclass field carrying its declaration (a
+    :class:`~hazard_sim.scenario.Setting` named as its command-line option: ``eps_decay`` for
+    the epsilon schedule's ``decay``). ``train``: the training tools' default where it differs
+    from the learner's own, and ``why``."""
+    setting = Setting(name=name, kind=type(default), default=default, help=help, group="learner",
+                      tools=(("train", train, why),) if train is not None else (), **range_)
+    # "declaration", not "setting": a document's learner fields keep their plain JSON types and
+    # the dataclass's messages (hazard_sim.schemas reads "setting" as a scenario declaration)
+    meta: dict = {"declaration": setting}
+    if setting.choices:
+        meta["choices"] = setting.choices
+    return field(default=default, metadata=meta)
+
+
+def _check(config) -> None:
+    """Every field of ``config`` against its declaration (``ValueError`` naming it)."""
+    for f in fields(config):
+        s = f.metadata.get("declaration")
+        if s is not None:
+            s.check(getattr(config, f.name), s.name.replace("eps_", "epsilon "))
 
 
 @dataclass(frozen=True)
 class EpsilonSchedule:
     """start, floor in [0, 1]; decay in (0, 1]; decay_every ``episode`` or ``step``."""
 
-    start: float = _opt(1.0, "epsilon at the start, in [0, 1]")
-    decay: float = _opt(0.999, "epsilon factor per decay, in (0, 1]")
-    floor: float = _opt(0.05, "lowest epsilon, in [0, 1]")
-    decay_every: str = _opt("episode", "when epsilon decays", choices=("episode", "step"))
+    start: float = _opt("eps_start", 1.0, "epsilon at the start", low=0.0, high=1.0)
+    decay: float = _opt("eps_decay", 0.999, "epsilon factor per decay", low=0.0, high=1.0,
+                        low_open=True, train=0.995,
+                        why="the training tools' global default (--settings none), kept so every "
+                            "committed result regenerates: they decay once per episode, ten per "
+                            "iteration, and 0.995 reaches the 0.05 floor after about 600 "
+                            "episodes (60 iterations), 0.999 after about 3000")
+    floor: float = _opt("eps_floor", 0.05, "lowest epsilon", low=0.0, high=1.0)
+    decay_every: str = _opt("eps_decay_every", "episode", "when epsilon decays",
+                            choices=("episode", "step"))
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.start <= 1.0:
-            raise ValueError(f"epsilon start must be in [0, 1], got {self.start!r}")
-        if not 0.0 <= self.floor <= 1.0:
-            raise ValueError(f"epsilon floor must be in [0, 1], got {self.floor!r}")
-        if not 0.0 < self.decay <= 1.0:
-            raise ValueError(f"epsilon decay must be in (0, 1], got {self.decay!r}")
-        if self.decay_every not in ("episode", "step"):
-            raise ValueError(f"decay_every must be 'episode' or 'step', got {self.decay_every!r}")
+        _check(self)
 
 
 @dataclass(frozen=True)
@@ -130,39 +148,41 @@ class LearnerConfig:
     gamma: discount [0, 1]. q_init: initial value of every entry. bounded: the report's eq. 3.
     update_rule: Double-Q's table choice, ``random`` (coin) or ``alternate``.
     backoff: back-off levels (see the module docstring; ``none`` = plain tabular).
+
+    The defaults, ranges and help of every field are declared here, once (each field's
+    ``Setting``, :data:`LEARNER_SETTINGS`): ``LearnerConfig()`` is the plain tabular learner of
+    any MDP; :data:`DEFAULT_LEARNER` is the same declarations with the training tools' defaults
+    (``Setting.tools``, each with its reason); a settings file (``data/tuned-settings.json``) is
+    searched data that ``train`` and ``benchmark`` apply over them per cell, not a default.
     """
 
-    alpha: float = _opt(0.2, "learning rate, in (0, 1]")
-    alpha_visits: float = _opt(0.0, "omega >= 0 for alpha / n(s,a)**omega (0: constant alpha)")
-    gamma: float = _opt(0.95, "discount, in [0, 1]")
-    q_init: float = _opt(0.0, "initial value of every Q entry")
-    bounded: bool = _opt(False, "the report's bounded TD step (eq. 3)")
-    update_rule: str = _opt("random", "Double-Q table choice: a coin (van Hasselt) or alternate "
-                            "(the report's interleaving)", choices=UPDATE_RULES)
-    backoff: str = _opt("none", "back-off levels: coarser keys learned by the same rule and read "
-                        "where the exact key is unknown (none; near: 3x3 cells + water directions; "
-                        "layout: the window's obstacles + near; layout+near: both; route: near + "
-                        "west-open rows + sonar bins, made to carry across maps; route+near; "
-                        "plan: near + a local plan west in the window + sonar bins; plan+near; "
-                        "plan+heading: heading = the plan + water only)",
-                        choices=BACKOFF)
-    epsilon: EpsilonSchedule = _opt(EpsilonSchedule(), "exploration schedule", prefix="eps")
+    alpha: float = _opt("alpha", 0.2, "learning rate", low=0.0, high=1.0, low_open=True)
+    alpha_visits: float = _opt("alpha_visits", 0.0, "omega for alpha / n(s,a)**omega", low=0.0,
+                               zero="constant alpha")
+    gamma: float = _opt("gamma", 0.95, "discount", low=0.0, high=1.0)
+    q_init: float = _opt("q_init", 0.0, "initial value of every Q entry")
+    bounded: bool = _opt("bounded", False, "the report's bounded TD step (eq. 3)")
+    update_rule: str = _opt("update_rule", "random", "Double-Q table choice: a coin (van "
+                            "Hasselt) or alternate (the report's interleaving)",
+                            choices=UPDATE_RULES)
+    backoff: str = _opt("backoff", "none", "back-off levels: coarser keys learned by the same "
+                        "rule and read where the exact key is unknown (none; near: 3x3 cells + "
+                        "water directions; layout: the window's obstacles + near; layout+near: "
+                        "both; route: near + west-open rows + sonar bins, made to carry across "
+                        "maps; route+near; plan: near + a local plan west in the window + sonar "
+                        "bins; plan+near; plan+heading: heading = the plan + water only)",
+                        choices=BACKOFF, train="near",
+                        why="most exact keys of an evaluation episode were never updated; near "
+                            "reads the coarse 3x3 key there (docs/learning.md). It needs the "
+                            "hazard world's key abstraction, which a plain tabular learner on "
+                            "another MDP has not")
+    epsilon: EpsilonSchedule = field(default=EpsilonSchedule(),
+                                     metadata={"help": "exploration schedule", "prefix": "eps"})
 
     def __post_init__(self) -> None:
         if isinstance(self.epsilon, dict):
             object.__setattr__(self, "epsilon", EpsilonSchedule(**self.epsilon))
-        if not 0.0 < self.alpha <= 1.0:
-            raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
-        if not (self.alpha_visits >= 0.0 and math.isfinite(self.alpha_visits)):
-            raise ValueError(f"alpha_visits must be >= 0, got {self.alpha_visits!r}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma!r}")
-        if not math.isfinite(self.q_init):
-            raise ValueError(f"q_init must be finite, got {self.q_init!r}")
-        if self.backoff not in BACKOFF:
-            raise ValueError(f"backoff must be one of {BACKOFF}, got {self.backoff!r}")
-        if self.update_rule not in UPDATE_RULES:
-            raise ValueError(f"update_rule must be one of {UPDATE_RULES}, got {self.update_rule!r}")
+        _check(self)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -171,6 +191,34 @@ class LearnerConfig:
     def from_dict(cls, data: dict) -> "LearnerConfig":
         check_known(cls, data, "learner parameter")
         return cls(**data)
+
+
+def _settings(cls=None) -> dict[str, Setting]:
+    out: dict[str, Setting] = {}
+    for f in fields(cls or LearnerConfig):
+        if "declaration" in f.metadata:
+            out[f.metadata["declaration"].name] = f.metadata["declaration"]
+        else:  # the nested epsilon schedule
+            out.update(_settings(type(f.default)))
+    return out
+
+
+#: Every learner setting by its command-line name (``alpha``, ``eps_decay``, ...).
+LEARNER_SETTINGS: dict[str, Setting] = _settings()
+
+
+def learner_defaults(tool: str = "") -> LearnerConfig:
+    """The config of the declared defaults for ``tool`` (``Setting.default_for``): ``""`` the
+    plain learner's (``LearnerConfig()``), ``"train"`` the training tools' (``DEFAULT_LEARNER``)."""
+    eps = {f.name: f.metadata["declaration"].default_for(tool) for f in fields(EpsilonSchedule)}
+    top = {f.name: f.metadata["declaration"].default_for(tool) for f in fields(LearnerConfig)
+           if "declaration" in f.metadata}
+    return LearnerConfig(**top, epsilon=EpsilonSchedule(**eps))
+
+
+#: The training tools' learner (train, benchmark, tune, flood_speed, premise; --settings none):
+#: the declarations above with their ``train`` defaults, nothing typed again.
+DEFAULT_LEARNER = learner_defaults("train")
 
 
 class TabularLearner:

@@ -19,6 +19,8 @@ from collections import deque
 import numpy as np
 
 from hazard_sim.gridgraph import chebyshev_distance_to
+from hazard_sim.runs import SEED
+from hazard_sim.scenario import Setting
 from hazard_sim.world import N_ACTIONS, HazardWorld
 
 from .learners import TabularLearner
@@ -41,17 +43,25 @@ class RandomPolicy(Policy):
 
     name = "random"
 
-    def __init__(self, seed: int | np.random.Generator | None = 0) -> None:
+    def __init__(self, seed: int | np.random.Generator | None = SEED.default) -> None:
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
     def act(self, world: HazardWorld) -> int:
         return int(self.rng.integers(N_ACTIONS))
 
 
-# The deployed Insurance policy's loop-breaking memory [steps] (agent node, evaluate, train's
-# final evaluation, the benchmark's +mem rows); chosen on validation pairs, see the README.
-DEFAULT_MEMORY = 32
+#: A learned policy's loop-breaking memory, declared once: the deployed Insurance policy's 32
+#: steps (the agent node, evaluate, train's final evaluation, the benchmark's +mem rows; chosen
+#: on validation pairs, docs/learning.md), and where another default is used, why.
 MAX_MEMORY = 10_000  # [steps] the largest memory any tool or node accepts
+MEMORY = Setting(
+    "memory", int, 32, "loop-breaking memory, the policy's own recent (observation, action) "
+    "pairs it will not repeat", "policy", "steps", 0, MAX_MEMORY, zero="the plain greedy policy",
+    tools=(("flood_speed", 0, "the study scores what the learners learned, their greedy "
+            "policies, unless --memory asks for the deployed one"),
+           ("library", 0, "LearnedPolicy and make_policy are the plain greedy policy unless "
+            "given a memory (the reference the memory is measured against)")))
+DEFAULT_MEMORY = MEMORY.default
 
 
 class LearnedPolicy(Policy):
@@ -67,7 +77,8 @@ class LearnedPolicy(Policy):
     a robot with failed sensors lacks.
     """
 
-    def __init__(self, learner: TabularLearner, explore: bool = False, memory: int = 0) -> None:
+    def __init__(self, learner: TabularLearner, explore: bool = False,
+                 memory: int = MEMORY.default_for("library")) -> None:
         if not isinstance(memory, int) or memory < 0:
             raise ValueError(f"memory must be an int >= 0, got {memory!r}")
         self.learner = learner
@@ -122,7 +133,7 @@ class AStarPolicy(Policy):
     """
 
     def __init__(self, forecast: bool = True, margin: int = 0, target: str = "zone",
-                 seed: int | None = 0) -> None:
+                 seed: int | None = SEED.default) -> None:
         if target not in ("zone", "goal"):
             raise ValueError(f"target must be 'zone' or 'goal', got {target!r}")
         if not isinstance(margin, int) or margin < 0:
@@ -194,8 +205,8 @@ class AStarPolicy(Policy):
 ALIASES = {"astar": "a*", "astar-now": "a*-now"}  # shell-safe spellings
 
 
-def make_policy(name: str, learner: TabularLearner | None = None, seed: int = 0,
-                memory: int = 0) -> Policy:
+def make_policy(name: str, learner: TabularLearner | None = None, seed: int = SEED.default,
+                memory: int = MEMORY.default_for("library")) -> Policy:
     """``double-q`` / ``q-learning`` (need ``learner``; ``memory``: loop breaking, see
     :class:`LearnedPolicy`), ``a*`` (or ``astar``), ``a*-now`` (``astar-now``), ``random``."""
     name = ALIASES.get(name, name)

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_sim import build
+from hazard_sim import build, runs
 from hazard_sim.clierrors import is_python_sigint
 from hazard_sim.floods import FloodConfig
 from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, BenchmarkMap, benchmark_map, file_cases
@@ -43,16 +43,15 @@ from hazard_sim.schemas import read_json
 from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
-from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
+from .learners import (DEFAULT_LEARNER, LEARNERS, LearnerConfig, TabularLearner,  # noqa: F401
+                       make_learner)
 from .qtable import load_learner, observation_meta, save_learner
 from .schemas import checkpoint_record, load_run_config
 
-# the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
 # SeedSequence entropy word of a training run's (start, safe point) draws, beside the seed
 PAIR_DRAWS = 0x7EA1
 KERNEL_CHUNK = 10  # iterations per kernel call (progress and Ctrl-C between calls)
-DEFAULT_LEARNER = LearnerConfig(alpha=0.2, gamma=0.95, backoff="near",
-                                epsilon=EpsilonSchedule(start=1.0, decay=0.995, floor=0.05))
+# DEFAULT_LEARNER (re-exported): the learner declarations' training defaults, see learners.py
 
 
 def table_scenario(meta: dict) -> Scenario:
@@ -84,13 +83,13 @@ class TrainConfig:
     OMITTED_AT_DEFAULT = ("map_files",)  # not a field (no annotation); see to_dict
 
     scenario: Scenario = Scenario()
-    maps: tuple = tuple(range(BENCHMARK_MAPS_PER_DENSITY))
+    maps: tuple = runs.MAPS.default
     map_files: tuple = ()  # map files to train on instead of the benchmark maps (then maps = their indices)
-    iterations: int = 1000
-    epoch: int = 50
+    iterations: int = runs.ITERATIONS.default
+    epoch: int = runs.EPOCH.default
     learner: str = "double_q"
     learner_config: LearnerConfig = DEFAULT_LEARNER
-    seed: int = 0
+    seed: int = runs.SEED.default
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:

@@ -40,8 +40,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from hazard_sim.clierrors import (SEED, CliError, check_output_folder, error_message, int_range,
-                                  out_path)
+from hazard_sim import runs
+from hazard_sim.clierrors import CliError, check_output_folder, error_message, int_range, out_path
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.floods import FLOOD_TYPES
 from hazard_sim.generator import BENCHMARK_SIZES
@@ -457,15 +457,15 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=list(FLOOD_TYPES))
     ap.add_argument("--methods", nargs="+", choices=METHODS + tuple(ALIASES), default=list(METHODS),
                     help="methods to run (astar / astar-now are shell-safe names for a* / a*-now)")
-    ap.add_argument("--iterations", type=int_range(1),
-                    help="training iterations (default: the profile's)")
-    ap.add_argument("--pairs", type=int_range(1, MAX_PAIRS),
-                    help=f"pairs per map to evaluate, 1-{MAX_PAIRS} (default: the profile's)")
-    ap.add_argument("--seed", type=SEED, default=0,
-                    help="seed of the evaluation episodes (and the training seed without --seeds)")
-    ap.add_argument("--seeds", type=SEED, nargs="+",
-                    help="training seeds: every learned method trains once per seed; results give "
-                         "the mean and a 95 %% interval across seeds (default: --seed)")
+    runs.add_argument(ap, runs.ITERATIONS, default=None,
+                      help="training iterations (default: the profile's)")
+    runs.add_argument(ap, runs.PAIRS, default=None,
+                      help=f"pairs per map to evaluate, 1-{MAX_PAIRS} (default: the profile's)")
+    runs.add_argument(ap, runs.SEED, help="seed of the evaluation episodes (and the training "
+                                          "seed without --seeds)")
+    runs.add_argument(ap, runs.SEEDS, default=None,
+                      help="training seeds: every learned method trains once per seed; results "
+                           "give the mean and a 95 % interval across seeds (default: --seed)")
     ap.add_argument("--split", choices=("standard", "validation"), default="standard",
                     help="evaluate on the standard pairs (final numbers) or on the validation "
                          "pairs (for every design and tuning decision)")

@@ -24,11 +24,13 @@ import time
 from typing import Any
 from pathlib import Path
 
-from hazard_sim import render, scenario
+from hazard_sim import render, runs, scenario
+from hazard_sim.nodes.common.declarations import WORLD
 
 CLEAR = "\x1b[H\x1b[2J"
 GROUPS = ("map", "flood", "sensors", "episode")  # rewards do not matter to a played episode
 STATION_SETTINGS = ("regions", "forecast")
+WORLD_SETTINGS = {s.name: s for s in WORLD}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,15 +38,15 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     scenario.add_arguments(ap, GROUPS)
     g = ap.add_argument_group("episode draw and operator")
-    g.add_argument("--seed", type=int, default=1, help="seed of the flood draws (default 1)")
-    g.add_argument("--pair-index", type=int, default=0,
-                   help="standard (start, safe point) pair 0-99, -1 = drawn from the seed (default 0)")
+    # the world node's own declarations (range, help; a demo default says why it differs)
+    runs.add_argument(g, WORLD_SETTINGS["seed"], "demo")
+    runs.add_argument(g, WORLD_SETTINGS["pair_index"], "demo", dest="pair_index")
     g.add_argument("--fail-at", type=int, default=12, help="tick at which the sensors fail (default 12)")
     g.add_argument("--restore-at", type=int, help="tick at which they come back (default: never)")
     g.add_argument("--qtable", default="", help="Q-table for Insurance (default: the shipped one)")
     g = ap.add_argument_group("running and output")
     g.add_argument("--realtime", action="store_true", help="real-time world instead of lockstep")
-    g.add_argument("--tick-rate", type=float, default=10.0, help="real-time ticks per second [Hz] (default 10)")
+    runs.add_argument(g, WORLD_SETTINGS["tick_rate"], "demo", dest="tick_rate")
     g.add_argument("--show-every", type=int, default=0,
                    help="print the view every N ticks (default: every tick on a terminal, else 6)")
     g.add_argument("--fps", type=float, default=8.0,

@@ -22,8 +22,8 @@ import json
 import sys
 from pathlib import Path
 
-from hazard_sim import build
-from hazard_sim.clierrors import SEED, CliError, check_output_file, int_range
+from hazard_sim import build, runs
+from hazard_sim.clierrors import CliError, check_output_file
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.generator import map_set_map
@@ -35,7 +35,7 @@ from ..policies import DEFAULT_MEMORY, LearnedPolicy, make_policy
 from ..qtable import QTableError, check_observation, load_learner, observation_meta
 from ..training import table_scenario
 from ..transfer import INSURANCE_QTABLE, evaluate_maps
-from .options import (add_memory_argument, MAX_PAIRS, add_kernel_argument, add_scenario_arguments, kernel_of,
+from .options import (add_memory_argument, add_kernel_argument, add_scenario_arguments, kernel_of,
                       map_files_of, map_set_of, scenario_of)
 
 
@@ -54,12 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "maps --maps of the generated test set (seeds 3,000,000 + index, "
                          "disjoint from the benchmark and from every training and validation "
                          "map; docs/insurance-transfer.md)")
-    ap.add_argument("--maps", type=int_range(0, 9), nargs="+", default=list(range(10)),
-                    help="map indices, 0-9 (default: all 10): benchmark maps, or with --map-set "
-                         "unseen the generated test maps (not with --map-file)")
-    ap.add_argument("--pairs", type=int_range(1, MAX_PAIRS), default=MAX_PAIRS,
-                    help=f"standard pairs per map, 1-{MAX_PAIRS} (default {MAX_PAIRS})")
-    ap.add_argument("--seed", type=SEED, default=0, help="seed of the episodes' flood draws")
+    runs.add_argument(ap, runs.MAPS, help="map indices, 0-9: benchmark maps, or with --map-set "
+                                          "unseen the generated test maps (not with --map-file)")
+    runs.add_argument(ap, runs.PAIRS, help="standard pairs per map, 1-100")
+    runs.add_argument(ap, runs.SEED, help="seed of the episodes' flood draws")
     ap.add_argument("--gif", type=Path, help="record the first episode as a GIF")
     ap.add_argument("--json", type=Path, help="write the result as JSON")
     add_memory_argument(

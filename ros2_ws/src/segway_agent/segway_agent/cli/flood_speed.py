@@ -24,8 +24,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from hazard_sim import scenario
-from hazard_sim.clierrors import check_output_folder, float_range, int_range, out_path
+from hazard_sim import runs, scenario
+from hazard_sim.clierrors import check_output_folder, float_range, out_path
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.scenario import DEFAULT_SPEED, FLOOD_TYPES
@@ -33,7 +33,7 @@ from hazard_sim.scenario import DEFAULT_SPEED, FLOOD_TYPES
 from ..evaluation import SPLITS, evaluate
 from ..policies import LearnedPolicy, make_policy
 from ..training import DEFAULT_LEARNER, TrainConfig, train
-from .options import (MAX_PAIRS, add_memory_argument, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
+from .options import (add_memory_argument, TRAINING_SKIP, add_learner_arguments, add_scenario_arguments,
                       learner_config_of, scenario_of)
 
 METHODS = ("a*", "a*-now", "double-q", "q-learning")
@@ -51,14 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
                     nargs="+", default=[0.25, 0.5, 0.75, 1.0, 1.25],
                     help="flood speeds to study [cells/tick], each > 0")
     ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
-    ap.add_argument("--iterations", type=int_range(1), default=1000,
-                    help="training iterations per point")
-    ap.add_argument("--pairs", type=int_range(1, MAX_PAIRS), default=50,
-                    help="pairs per map to evaluate")
+    runs.add_argument(ap, runs.ITERATIONS, "flood_speed", help="training iterations per point")
+    runs.add_argument(ap, runs.PAIRS, "flood_speed", help="pairs per map to evaluate, 1-100")
     ap.add_argument("--split", choices=SPLITS, default="validation")
-    add_memory_argument(ap, default=0, help="learned policies' loop-breaking memory [steps] "
-                                            "(default 0: greedy)")
-    ap.add_argument("--seed", type=int, default=0)
+    add_memory_argument(ap, tool="flood_speed", help="learned policies' loop-breaking memory "
+                                                     "[steps] (0: greedy; default %(default)s)")
+    runs.add_argument(ap, runs.SEED)
     ap.add_argument("--out", type=out_path, default=Path("results/flood-speed"))
     add_scenario_arguments(ap, skip=TRAINING_SKIP + ("flood_type", "flood_speed"))
     add_learner_arguments(ap, DEFAULT_LEARNER)

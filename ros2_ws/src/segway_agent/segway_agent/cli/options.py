@@ -1,24 +1,23 @@
 """Command-line options derived from the settings' own declarations, shared by the tools.
 
 Scenario options come from :mod:`hazard_sim.scenario` (``--flood-type``, ``--flood-speed``, ...);
-learner options from the fields of :class:`~segway_agent.learners.LearnerConfig` (their
-``metadata["help"]``; a nested dataclass such as the epsilon schedule gets its ``prefix``:
-``--eps-decay``). Nothing is typed twice: a new field is a new option.
+learner options from the declarations of :class:`~segway_agent.learners.LearnerConfig`'s
+fields (``LEARNER_SETTINGS``; the epsilon schedule's as ``--eps-decay`` ...); run options
+(``--seed``, ``--maps``, ``--iterations``, ``--epoch``, ``--pairs``) from
+:mod:`hazard_sim.runs`. Nothing is typed twice: a new field is a new option.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from typing import Any
 
 from hazard_sim import scenario
-from hazard_sim.clierrors import int_range
 from hazard_sim.generator import PAIRS_PER_MAP
 from hazard_sim.scenario import Scenario
 
-from ..learners import LearnerConfig
-from ..policies import DEFAULT_MEMORY, MAX_MEMORY
+from ..learners import LEARNER_SETTINGS, LearnerConfig
+from ..policies import MEMORY
 
 # training plays the benchmark maps given by --maps, or the map set of --map-file (several
 # files); a single map index is for the world node, the demo and the Gymnasium env
@@ -27,11 +26,12 @@ MANY = ("map_file",)  # --map-file FILE [FILE ...]: args.map_files
 MAX_PAIRS = PAIRS_PER_MAP  # standard pairs per benchmark map (--pairs, --eval-pairs)
 
 
-def add_memory_argument(ap: argparse.ArgumentParser, help: str,
-                        default: int = DEFAULT_MEMORY) -> None:
-    """``--memory`` [steps]: a learned policy's loop-breaking memory, in [0, ``MAX_MEMORY``]
-    like the agent node's ``memory`` parameter (``policies.DEFAULT_MEMORY`` by default)."""
-    ap.add_argument("--memory", type=int_range(0, MAX_MEMORY), default=default, help=help)
+def add_memory_argument(ap: argparse.ArgumentParser, help: str, tool: str = "") -> None:
+    """``--memory`` [steps]: a learned policy's loop-breaking memory, the declaration
+    ``policies.MEMORY`` (the agent node's ``memory`` parameter): its range, and its default for
+    ``tool``."""
+    ap.add_argument("--memory", type=scenario.setting_type(MEMORY),
+                    default=MEMORY.default_for(tool), help=help)
 
 
 def add_kernel_argument(ap: argparse.ArgumentParser) -> None:
@@ -88,66 +88,29 @@ def scenario_of(args: argparse.Namespace, base: Scenario | None = None) -> Scena
     return scenario.from_args(args, base)
 
 
-def _dest(prefix: str, name: str) -> str:
-    return f"{prefix}_{name}" if prefix else name
-
-
-def _add_dataclass(g, cls, default, prefix: str = "") -> None:
-    for f in dataclasses.fields(cls):
-        value = getattr(default, f.name)
-        meta = f.metadata
-        if dataclasses.is_dataclass(value):
-            _add_dataclass(g, type(value), value, meta.get("prefix", f.name))
-            continue
-        flag = "--" + _dest(prefix, f.name).replace("_", "-")
-        kw: dict[str, Any] = {"dest": _dest(prefix, f.name), "default": value,
-                              "help": f"{meta.get('help', f.name)} (default {value})"}
-        if isinstance(value, bool):
-            kw["action"] = argparse.BooleanOptionalAction
-        elif "choices" in meta:
-            kw["choices"] = tuple(meta["choices"])
-        else:
-            kw.update(type=_field_type(default, f.name, type(value)),
-                      metavar=type(value).__name__.upper())
-        g.add_argument(flag, **kw)
-
-
-def _field_type(default, name: str, kind: type):
-    """An argparse ``type=`` that parses ``kind`` and lets the dataclass validate the value
-    (``replace(default, name=value)``), so ``--alpha 3`` is argparse's one-line
-    ``error: argument --alpha: alpha must be in (0, 1], got 3.0`` (exit 2)."""
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}"
-                                             f", got {text!r}") from None
-        try:
-            dataclasses.replace(default, **{name: value})
-        except (TypeError, ValueError) as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-        return value
-
-    parse.__name__ = kind.__name__
-    return parse
-
-
-def _build_dataclass(cls, default, args, prefix: str = ""):
-    values = {}
-    for f in dataclasses.fields(cls):
-        value = getattr(default, f.name)
-        if dataclasses.is_dataclass(value):
-            values[f.name] = _build_dataclass(type(value), value, args,
-                                              f.metadata.get("prefix", f.name))
-        else:
-            values[f.name] = getattr(args, _dest(prefix, f.name))
-    return cls(**values)
-
-
 def add_learner_arguments(ap: argparse.ArgumentParser, default: LearnerConfig) -> None:
-    """One option per :class:`LearnerConfig` field (defaults: ``default``)."""
-    _add_dataclass(ap.add_argument_group("learner"), LearnerConfig, default)
+    """One option per learner setting (:data:`~segway_agent.learners.LEARNER_SETTINGS`: name,
+    range, help), its default the field of ``default`` (the tool's config)."""
+    from ..settings import LEARNER_DESTS, _get
+    g = ap.add_argument_group("learner")
+    for dest, path in LEARNER_DESTS.items():
+        s = LEARNER_SETTINGS[dest]
+        value = _get(default, path)
+        kw: dict[str, Any] = {"dest": dest, "default": value,
+                              "help": f"{s.describe()} (default {value})".replace("%", "%%")}
+        if s.kind is bool:
+            kw["action"] = argparse.BooleanOptionalAction
+        elif s.choices:
+            kw["choices"] = s.choices
+        else:
+            kw.update(type=scenario.setting_type(s), metavar=s.kind.__name__.upper())
+        g.add_argument(s.flag, **kw)
 
 
 def learner_config_of(args: argparse.Namespace, default: LearnerConfig) -> LearnerConfig:
-    return _build_dataclass(LearnerConfig, default, args)
+    """The learner config the parsed options describe (each field from its option)."""
+    from ..settings import LEARNER_DESTS, _set
+    lc = default
+    for dest, path in LEARNER_DESTS.items():
+        lc = _set(lc, path, getattr(args, dest))
+    return lc

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_sim import build
+from hazard_sim import build, runs
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.generator import benchmark_map
@@ -87,9 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cells", nargs="+", default=list(REPORT_CELLS), help="SIZE:DENSITY:FLOOD")
     ap.add_argument("--learners", nargs="+", default=["double_q", "q"], choices=("double_q", "q"))
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--iterations", type=int, default=1000)
-    ap.add_argument("--pairs", type=int, default=20, help="standard pairs per map")
+    runs.add_argument(ap, runs.SEEDS, "premise")
+    runs.add_argument(ap, runs.ITERATIONS, "premise")
+    runs.add_argument(ap, runs.PAIRS, "premise", help="standard pairs per map, 1-100")
     ap.add_argument("--out", type=Path)
     return ap
 

@@ -22,8 +22,8 @@ import json
 import sys
 from pathlib import Path
 
-from hazard_sim.clierrors import (SEED, CliError, check_output_folder, float_range, int_range,
-                                  out_path)
+from hazard_sim import runs
+from hazard_sim.clierrors import CliError, check_output_folder, float_range, int_range, out_path
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text, folder_lock, remove_stale_temporaries
 
@@ -33,7 +33,7 @@ from ..policies import DEFAULT_MEMORY, LearnedPolicy
 from ..qtable import QTableError, read_meta
 from ..settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from ..training import CHECKPOINT_SECONDS, DEFAULT_LEARNER, TrainConfig, train
-from .options import (add_memory_argument, MAX_PAIRS, add_kernel_argument, add_learner_arguments,
+from .options import (add_memory_argument, add_kernel_argument, add_learner_arguments,
                       add_scenario_arguments, kernel_of, learner_config_of, map_files_of,
                       map_set_of, scenario_of, settings_cell)
 
@@ -41,15 +41,12 @@ from .options import (add_memory_argument, MAX_PAIRS, add_kernel_argument, add_l
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--maps", type=int_range(0, 9), nargs="+", default=list(range(10)),
-                    help="benchmark map indices to train on, 0-9 (default: all 10; not with "
-                         "--map-file)")
+    runs.add_argument(ap, runs.MAPS, help="benchmark map indices to train on, 0-9 (not with "
+                                          "--map-file)")
     ap.add_argument("--learner", choices=sorted(LEARNERS), default="double_q")
-    ap.add_argument("--iterations", type=int_range(1), default=1000,
-                    help="iterations, each one episode per map (default 1000, as the report)")
-    ap.add_argument("--epoch", type=int_range(1), default=50,
-                    help="iterations per epoch (default 50)")
-    ap.add_argument("--seed", type=SEED, default=0)
+    runs.add_argument(ap, runs.ITERATIONS)
+    runs.add_argument(ap, runs.EPOCH)
+    runs.add_argument(ap, runs.SEED)
     ap.add_argument("--out", type=out_path, required=True, help="output folder (resumed if it exists)")
     ap.add_argument("--checkpoint-seconds", type=float_range(0.0), default=CHECKPOINT_SECONDS,
                     help="wall time [s] between checkpoints (default %(default)g; 0 = only at "
@@ -62,9 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
         ap, help="the final evaluation also runs the policy with this loop-breaking "
                  f"memory [steps] (default {DEFAULT_MEMORY}, as the agent node deploys it;"
                  " 0 = greedy only)")
-    ap.add_argument("--eval-pairs", type=int_range(0, MAX_PAIRS, note="0 = skip"), default=100,
-                    help=f"standard pairs per map for the final greedy evaluation, 0-{MAX_PAIRS} "
-                         "(0 = skip; default 100)")
+    runs.add_argument(ap, runs.EVAL_PAIRS)
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument("--settings", default=str(DEFAULT_SETTINGS), metavar="FILE|none",
                     help="learner settings and rewards per size and density, searched on "

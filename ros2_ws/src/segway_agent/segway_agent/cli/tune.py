@@ -28,6 +28,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from hazard_sim import runs
 from hazard_sim.clierrors import CliError, check_output_folder, error_message, int_range, out_path
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text, folder_lock
@@ -94,13 +95,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--floods", nargs="+", choices=list(FLOOD_TYPES), default=["A"],
                     help="flood types a trial trains and is scored on (default A)")
     ap.add_argument("--trials", type=int_range(1), default=16, help="trials in all (default 16)")
-    ap.add_argument("--iterations", type=int_range(1), default=300,
-                    help="training iterations per trial and flood (default 300)")
-    ap.add_argument("--pairs", type=int_range(1), default=20,
-                    help="validation pairs per map (default 20)")
+    runs.add_argument(ap, runs.ITERATIONS, "tune", help="training iterations per trial and flood")
+    runs.add_argument(ap, runs.PAIRS, "tune", help="validation pairs per map, 1-100")
     ap.add_argument("--space", nargs="+", choices=sorted(SPACE), default=sorted(SPACE),
                     help="settings to search (default all)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the sampler and of training")
+    runs.add_argument(ap, runs.SEED, help="seed of the sampler and of training")
     ap.add_argument("--backend", choices=BACKENDS, default="process")
     ap.add_argument("--address", help="with --backend ray: join the cluster at HOST:PORT")
     ap.add_argument("--workers", type=int_range(1), default=2, help="trials at a time (default 2)")

@@ -20,12 +20,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from hazard_sim import values
+from dataclasses import replace
+
+from hazard_sim import runs, values
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.nodes.common.declarations import STATION, WORLD, node_setting, with_close_names
 from hazard_sim.scenario import Setting, params_yaml
 
-from ..policies import DEFAULT_MEMORY, MAX_MEMORY
+from ..policies import MEMORY
 
 AGENT: list[Setting] = [
     node_setting("qtable", "", "Q-table file of the Insurance phase (.npz); a new value is "
@@ -34,11 +36,9 @@ AGENT: list[Setting] = [
                  "ticks", 0, 100_000),
     node_setting("astar_margin", 0, "A* safety margin around the water in the Action phase",
                  "cells", 0, 64),
-    node_setting("seed", 0, "seed of the agent's tie-breaking: A*'s fallback moves and equal "
-                 "Q-values in Insurance", low=0, high=2**31 - 1),
-    node_setting("memory", DEFAULT_MEMORY, "Insurance: loop-breaking memory, the policy's own recent "
-                 "(observation, action) pairs it will not repeat", "steps", 0, MAX_MEMORY,
-                 zero="the plain greedy policy"),
+    replace(runs.SEED, help="seed of the agent's tie-breaking: A*'s fallback moves and equal "
+            "Q-values in Insurance", group="node", tools=()),
+    replace(MEMORY, help="Insurance: " + MEMORY.help, group="node", tools=()),
     node_setting("world_timeout", 2.0, "the world is reported silent (log and phase message) "
                  "after this long without a message from it; it keeps sending its state at least "
                  "every 0.25 s", "s", 0.0, 3600.0, zero="never reported"),

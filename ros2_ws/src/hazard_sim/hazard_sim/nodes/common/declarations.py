@@ -13,6 +13,9 @@ from __future__ import annotations
 import difflib
 from typing import Iterable
 
+from dataclasses import replace
+
+from ... import runs
 from ...scenario import Setting, ros_parameters
 
 
@@ -28,11 +31,13 @@ def with_close_names(unknown: Iterable[str], known: Iterable[str]) -> str:
 
 
 def node_setting(name: str, default, help: str, unit: str = "", low=None, high=None,
-                 choices=None, zero: str = "") -> Setting:
-    """A node's own parameter, declared like a scenario setting (group ``node``)."""
+                 choices=None, zero: str = "", tools=()) -> Setting:
+    """A node's own parameter, declared like a scenario setting (group ``node``); ``tools``:
+    a tool's other default and why (the demo's ``tick_rate``), see ``Setting.tools``."""
     return Setting(name=name, kind=type(default), default=default, help=help, group="node",
                    unit=unit, low=low, high=high,
-                   choices=tuple(choices) if choices is not None else None, zero=zero)
+                   choices=tuple(choices) if choices is not None else None, zero=zero,
+                   tools=tuple(tools))
 
 
 STATION_OWN = ("regions", "forecast")
@@ -43,8 +48,8 @@ KEY_ONLY = ("station",)
 #: The world node: the scenario (less the station's settings and the rewards) and its own.
 WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"),
                                       skip=STATION_OWN + KEY_ONLY) + [
-    node_setting("seed", 0, "seed of the flood draws and of a pair drawn at random", low=0,
-                 high=2**31 - 1),
+    replace(runs.SEED, help="seed of the flood draws and of a pair drawn at random",
+            group="node"),  # the demo's default seed is declared there, with its reason
     node_setting("pair_index", 0, "standard (start, safe point) pair of the benchmark map (or "
                  "of the map_file)",
                  low=-1, high=99, zero="pair 0; -1 = drawn from the seed"),
@@ -53,7 +58,9 @@ WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"),
     # 2 Hz: the default episode (30 ticks) lasts 15 s, so a typed `ros2 topic pub --once`
     # (0.9-3.5 s to land) fails the sensors in the episode it was typed in
     node_setting("tick_rate", 2.0, "real-time mode: ticks per second (also the sim clock's step "
-                 "1 / tick_rate)", "Hz", 0.1, 10000.0),
+                 "1 / tick_rate)", "Hz", 0.1, 10000.0,
+                 tools=(("demo", 10.0, "the demo is watched, not typed at: a --realtime run "
+                         "shows 10 ticks per second"),)),
     node_setting("controller", "agent", "the node whose cmd_move drives the robot (relative to "
                  "the world's namespace, or absolute); the world holds the robot at the start "
                  "until it answers; '' = any publisher"),
