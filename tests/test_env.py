@@ -84,7 +84,7 @@ def test_render_modes():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(size=4), "size must be an int >= 8"),
+    (dict(size=4), r"size must be in \[8, 1024\] \[cells\]"),
     (dict(density="x"), "density must be one of"),
     (dict(flood="Z"), "flood type must be one of"),
     (dict(flood_params={"spede": 1}), "unknown flood parameter"),

@@ -24,6 +24,7 @@ from .floods import FLOOD_TYPES, FloodConfig
 from .generator import BENCHMARK_MAPS_PER_DENSITY, BENCHMARK_SIZES, DENSITIES, benchmark_map
 from .grid import GridMap, check_playable
 from .mapformats import load_playable
+from .scenario import SETTINGS, check
 from .sensors import SensorConfig
 from .world import N_ACTIONS, HazardWorld, Rewards, Status
 
@@ -73,7 +74,7 @@ class HazardRelocationEnv(gym.Env):
     (the citizen is lost). Truncated: ``max_steps`` ticks (default ``2 * (w + h)``).
 
     ## Arguments
-    ``size`` (int, any >= 8), ``density`` (``sparse``/``dense``), ``flood`` (letter or
+    ``size`` (int, 8-1024), ``density`` (``sparse``/``dense``), ``flood`` (letter or
     ``FloodConfig``), ``flood_params`` (dict of ``FloodConfig`` fields), ``map_index`` (0-9;
     ``None`` draws one per reset), ``map`` (a ``GridMap`` or a ``.map`` file path instead of the
     benchmark), ``sensors`` (``SensorConfig`` or dict), ``rewards`` (``Rewards`` or dict),
@@ -86,7 +87,9 @@ class HazardRelocationEnv(gym.Env):
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}
 
-    def __init__(self, size: int = 32, density: str = "sparse", flood: str | FloodConfig = "A",
+    def __init__(self, size: int = SETTINGS["size"].default,
+                 density: str = SETTINGS["density"].default,
+                 flood: str | FloodConfig = SETTINGS["flood_type"].default,
                  *, flood_params: dict | None = None, map_index: int | None = None,
                  map: GridMap | str | os.PathLike | None = None,
                  sensors: SensorConfig | dict | None = None, rewards: Rewards | dict | None = None,
@@ -121,11 +124,8 @@ class HazardRelocationEnv(gym.Env):
             self.density = self._custom.meta.get("density", "custom")
         else:
             self._custom = None
-            if density not in DENSITIES:
-                raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {density!r}")
-            if not isinstance(size, (int, np.integer)) or size < 8:
-                raise ValueError(f"size must be an int >= 8, got {size!r}")
-            self.size, self.density = int(size), density
+            # the scenario's declarations: the range and choices of every other front end
+            self.size, self.density = check("size", size), check("density", density)
             self._n_maps = BENCHMARK_MAPS_PER_DENSITY
         if map_index is not None:
             map_index = _index_in("map_index", map_index, self._n_maps)
