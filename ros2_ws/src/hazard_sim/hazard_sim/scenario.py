@@ -15,8 +15,9 @@ derived from it, so a new field appears everywhere at once:
 
 Numbers that mean "the default" are ``0`` (``flood_speed``, ``max_radius``, ``max_steps``),
 because a ROS parameter has no ``None``: one convention for every entry point. This module
-imports nothing from the engine (a leaf of the import graph), so every engine module may
-import it.
+imports nothing from the engine, only the value parser :mod:`hazard_sim.values` (both leaves of
+the import graph), so every engine module may import it. Run settings (seed, maps, ...) are
+declared the same way in :mod:`hazard_sim.runs`.
 """
 
 from __future__ import annotations
