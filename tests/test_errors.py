@@ -109,30 +109,30 @@ def _one_line_error(capsys, text):
 
 
 BAD_ARGUMENTS = [
-    ("evaluate", ["--policy", "random", "--pairs", "0"], "argument --pairs: expected an integer in [1, 100], got '0'"),
-    ("evaluate", ["--policy", "random", "--pairs", "101"], "argument --pairs: expected an integer in [1, 100]"),
-    ("evaluate", ["--policy", "random", "--maps", "10"], "argument --maps: expected an integer in [0, 9]"),
-    ("evaluate", ["--policy", "random", "--seed", "-5"], "argument --seed: expected an integer >= 0, got '-5'"),
+    ("evaluate", ["--policy", "random", "--pairs", "0"], "argument --pairs: must be in [1, 100], got 0"),
+    ("evaluate", ["--policy", "random", "--pairs", "101"], "argument --pairs: must be in [1, 100]"),
+    ("evaluate", ["--policy", "random", "--maps", "10"], "argument --maps: must be in [0, 9], got 10"),
+    ("evaluate", ["--policy", "random", "--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
     ("train", ["--out", "x", "--checkpoint-every", "-1"], "argument --checkpoint-every: expected an integer >= 0"),
     ("train", ["--out", "x", "--eval-pairs", "101"],
-     "argument --eval-pairs: expected an integer in [0, 100] (0 = skip), got '101'"),
-    ("train", ["--out", "x", "--seed", "-5"], "argument --seed: expected an integer >= 0"),
-    ("train", ["--out", "x", "--iterations", "0"], "argument --iterations: expected an integer >= 1"),
-    ("train", ["--out", "x", "--alpha", "3"], "argument --alpha: alpha must be in (0, 1], got 3.0"),
+     "argument --eval-pairs: must be in [0, 100], got 101"),
+    ("train", ["--out", "x", "--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
+    ("train", ["--out", "x", "--iterations", "0"], "argument --iterations: must be >= 1, got 0"),
+    ("train", ["--out", "x", "--alpha", "3"], "argument --alpha: must be in (0, 1], got 3.0"),
     ("train", ["--out", "x", "--flood-speed", "-1"],
      "argument --flood-speed: must be in [0, 100] [cells/tick], got -1.0"),
     ("train", ["--out", "x", "--size", "7"], "argument --size: must be in [8, 1024] [cells], got 7"),
     ("train", ["--out", "x", "--window", "2.5"], "argument --window: must be an integer [cells], got '2.5'"),
-    ("benchmark", ["--iterations", "0"], "argument --iterations: expected an integer >= 1, got '0'"),
-    ("benchmark", ["--pairs", "0"], "argument --pairs: expected an integer in [1, 100], got '0'"),
-    ("benchmark", ["--pairs", "-1"], "argument --pairs: expected an integer in [1, 100], got '-1'"),
+    ("benchmark", ["--iterations", "0"], "argument --iterations: must be >= 1, got 0"),
+    ("benchmark", ["--pairs", "0"], "argument --pairs: must be in [1, 100], got 0"),
+    ("benchmark", ["--pairs", "-1"], "argument --pairs: must be in [1, 100], got -1"),
     ("benchmark", ["--sizes", "7"], "argument --sizes: must be in [8, 1024] [cells], got 7"),
     ("benchmark", ["--workers", "0"], "argument --workers: expected an integer in [1, 256], got '0'"),
-    ("benchmark", ["--seed", "-5"], "argument --seed: expected an integer >= 0"),
+    ("benchmark", ["--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
     ("hazard_sim", ["show", "--tick", "-1"], "argument --tick: expected an integer in [0, 100000]"),
     ("hazard_sim", ["show", "--flood-speed", "-1"], "argument --flood-speed: must be in [0, 100]"),
     ("hazard_sim", ["replay", "--fps", "0"], "argument --fps: expected a finite number in (0, 1000]"),
-    ("hazard_sim", ["generate", "--seed", "-5"], "argument --seed: expected an integer >= 0"),
+    ("hazard_sim", ["generate", "--seed", "-5"], "argument --seed: must be in [0, 2147483647], got -5"),
 ]
 
 
@@ -376,3 +376,39 @@ def test_a_ctrl_c_a_library_turns_into_another_error_still_stops_as_interrupted(
     finally:
         signal.signal(signal.SIGINT, outer)
     assert "interrupted" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("tool", ["tune", "flood_speed"])
+def test_tune_and_flood_speed_take_the_one_error_path(tmp_path, capsys, tool):
+    """Both went around hazard_sim.clierrors.main: an --out that is a file was an OS error's
+    traceback, a count of 0 was taken (tune: --trials 0 ran nothing), and SIGTERM had no
+    status of its own."""
+    import importlib
+    main = importlib.import_module(f"segway_agent.cli.{tool}").main
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    short = ["--size", "16", "--floods", "A", "--iterations", "1", "--pairs", "1"]
+    short += ["--trials", "1", "--workers", "1"] if tool == "tune" else [
+        "--speeds", "0.5", "--methods", "a*"]
+    assert main(short + ["--out", str(a_file)]) == 2
+    _one_line_error(capsys, f"error: --out {a_file}: {a_file} is a file, not a folder")
+    assert main(short + ["--iterations", "0", "--out", str(tmp_path / "o")]) == 2
+    _one_line_error(capsys, "error: argument --iterations: must be >= 1, got 0")
+    if tool == "flood_speed":
+        assert main(short + ["--speeds", "-1", "--out", str(tmp_path / "o")]) == 2
+        _one_line_error(capsys, "error: argument --speeds: expected a finite number in (0.0, 100.0]")
+    assert main(["--help"]) == 0
+
+
+def test_every_tool_main_takes_the_one_error_path():
+    """Each segway_agent.cli tool's main runs through hazard_sim.clierrors.main (the demo
+    parses ROS arguments first, the transfer tool is another branch's)."""
+    import inspect
+    import pkgutil
+
+    import segway_agent.cli
+    for m in pkgutil.iter_modules(segway_agent.cli.__path__):
+        if m.name in ("options", "demo", "__init__"):
+            continue
+        mod = __import__(f"segway_agent.cli.{m.name}", fromlist=["main"])
+        assert "cli_main(" in inspect.getsource(mod.main), m.name

@@ -74,7 +74,5 @@ def test_tune_searches_q_learnings_own_settings_when_asked(tmp_path, capsys):
     capsys.readouterr()
     assert tune(ARGS + ["--out", str(out)]) == 2  # double_q (the default) into a q search
     assert "other settings" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        tune(ARGS + ["--learner", "sarsa", "--out", str(tmp_path / "s")])
-    assert exc.value.code == 2
+    assert tune(ARGS + ["--learner", "sarsa", "--out", str(tmp_path / "s")]) == 2
     assert "--learner" in capsys.readouterr().err

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_sim import build
+from hazard_sim import build, runs
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.generator import benchmark_map
@@ -105,9 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="own (default): each learner with the settings searched for it; "
                          "double_q: both with Double-Q's (the first comparison)")
     ap.add_argument("--learners", nargs="+", default=["double_q", "q"], choices=("double_q", "q"))
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--iterations", type=int, default=1000)
-    ap.add_argument("--pairs", type=int, default=20, help="standard pairs per map")
+    runs.add_argument(ap, runs.SEEDS, "premise")
+    runs.add_argument(ap, runs.ITERATIONS, "premise")
+    runs.add_argument(ap, runs.PAIRS, "premise", help="standard pairs per map, 1-100")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--table", type=Path, metavar="CSV",
                     help="print the per-cell table of a CSV this tool wrote, and exit")

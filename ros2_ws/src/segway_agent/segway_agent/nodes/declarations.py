@@ -20,11 +20,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from dataclasses import replace
+
+from hazard_sim import runs, values
 from hazard_sim.fileio import atomic_write_text
 from hazard_sim.nodes.common.declarations import STATION, WORLD, node_setting, with_close_names
 from hazard_sim.scenario import Setting, params_yaml
 
-from ..policies import DEFAULT_MEMORY, MAX_MEMORY
+from ..policies import MEMORY
 
 AGENT: list[Setting] = [
     node_setting("qtable", "", "Q-table file of the Insurance phase (.npz); a new value is "
@@ -33,11 +36,9 @@ AGENT: list[Setting] = [
                  "ticks", 0, 100_000),
     node_setting("astar_margin", 0, "A* safety margin around the water in the Action phase",
                  "cells", 0, 64),
-    node_setting("seed", 0, "seed of the agent's tie-breaking: A*'s fallback moves and equal "
-                 "Q-values in Insurance", low=0, high=2**31 - 1),
-    node_setting("memory", DEFAULT_MEMORY, "Insurance: loop-breaking memory, the policy's own recent "
-                 "(observation, action) pairs it will not repeat", "steps", 0, MAX_MEMORY,
-                 zero="the plain greedy policy"),
+    replace(runs.SEED, help="seed of the agent's tie-breaking: A*'s fallback moves and equal "
+            "Q-values in Insurance", group="node", tools=()),
+    replace(MEMORY, help="Insurance: " + MEMORY.help, group="node", tools=()),
     node_setting("world_timeout", 2.0, "the world is reported silent (log and phase message) "
                  "after this long without a message from it; it keeps sending its state at least "
                  "every 0.25 s", "s", 0.0, 3600.0, zero="never reported"),
@@ -72,29 +73,21 @@ LAUNCH_ARGUMENTS = _launch_arguments()
 
 
 def parse_bool(arg: str, text: str) -> bool:
-    low = text.strip().lower()
-    if low not in ("true", "false", "1", "0"):
-        raise ValueError(f"launch argument {arg} must be true or false, got {text!r}")
-    return low in ("true", "1")
+    """A boolean launch argument (``use_sim_time``, ``use_rviz``): the one boolean parser,
+    :func:`hazard_sim.values.parse_bool`."""
+    try:
+        return values.parse_bool(text, arg)
+    except ValueError as exc:
+        raise ValueError(f"launch argument {exc}") from None
 
 
 def launch_value(arg: str, text: str):
     """A launch argument's text as its parameter's type, checked against its declaration;
-    ``ValueError`` naming the argument and the value."""
+    ``ValueError`` naming the argument and the value (:meth:`Setting.parse`, the parser of
+    every front end)."""
     _, setting = LAUNCH_ARGUMENTS[arg]
-    kind = setting.kind
-    if kind is bool:
-        value = parse_bool(arg, text)
-    elif kind is str:
-        value = text
-    else:
-        try:
-            value = int(text) if kind is int else float(text)
-        except ValueError:
-            want = "an integer" if kind is int else "a number"
-            raise ValueError(f"launch argument {arg} must be {want}, got {text!r}") from None
     try:
-        return setting.check(value, where=arg)
+        return setting.parse(text, where=arg)
     except ValueError as exc:
         raise ValueError(f"launch argument {exc}") from None
 
