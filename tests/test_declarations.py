@@ -36,7 +36,7 @@ DECLARATIONS = {"hazard_sim/hazard_sim/scenario.py", "hazard_sim/hazard_sim/runs
                 "segway_agent/segway_agent/nodes/declarations.py"}
 # another engineer is changing these now (issue 18 hand-over): the transfer study's own config
 # restates alpha / gamma and types --seed; drop them from here when that branch has landed
-NOT_YET = {"segway_agent/segway_agent/transfer.py", "segway_agent/segway_agent/cli/transfer.py"}
+NOT_YET: set[str] = set()  # modules not yet held to it (none)
 
 DECLARED = {**scenario.SETTINGS, **runs.RUN, **LEARNER_SETTINGS, "memory": MEMORY}
 FLAGS = {s.flag: s for s in DECLARED.values()}

@@ -200,7 +200,7 @@ def test_a_transfer_table_records_its_shield_and_is_deployed_with_it(tmp_path):
     lr2, meta2 = load_learner(tmp_path / "u" / "qtable.npz")
     assert deployed_policy(lr2, meta2, 32).shield == 0
     # a table without the prior cannot read the home levels
-    assert transfer_main(["train", "--out", str(tmp_path / "v"), "--no-home"]) == 2
+    assert transfer_main(["train", "--out", str(tmp_path / "v"), "--home", "false"]) == 2
 
 
 def test_the_gym_env_observes_the_map_prior_when_asked():

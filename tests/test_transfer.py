@@ -143,7 +143,7 @@ def test_transfer_training_is_seeded_and_cycles_the_styles():
     cfg = TransferConfig(sizes=(16,), densities=("sparse",), styles=("blocks", "streets"),
                          floods=("A", "E"), blocks=2, maps_per_block=2, iterations=3)
     a, b = train_transfer(cfg), train_transfer(cfg)
-    assert a.episodes == 2 * 2 * 3 * 2 and a.maps == 4
+    assert a.episodes == 2 * 2 * 3 * 2 and a.map_count == 4
     assert a.learner.tables == b.learner.tables and a.curve == b.curve
     assert all(c["style"] in ("blocks", "streets") for c in a.curve)
 

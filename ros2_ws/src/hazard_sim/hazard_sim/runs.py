@@ -28,7 +28,7 @@ SEED = Setting(
     tools=(("figure", 3, "docs/floods.png, the engine page's picture of the five floods, is "
             "drawn with seed 3 (the command in docs/engine.md gives no --seed)"),
            ("demo", 1, "the documented demo run (docs/demo.gif, docs/insurance-transfer.md: "
-            "sensors failing at tick 12, success at tick 60) is seed 1's episode")))
+            "sensors failing at tick 12, success at tick 31) is seed 1's episode")))
 SEEDS = Setting(
     "seeds", int, (SEED.default,), "training seeds: every learned method trains once per seed",
     "run", low=0, high=MAX_SEED, many=True,
@@ -41,7 +41,10 @@ ITERATIONS = Setting(
     "iterations", int, 1000, "training iterations, each one episode per map (the report's 1000)",
     "run", low=1,
     tools=(("tune", 300, "a trial trains from scratch once per flood of --floods, so a search "
-            "trains trials x floods times: the shipped searches (docs/sweeps.md) used 300"),))
+            "trains trials x floods times: the shipped searches (docs/sweeps.md) used 300"),
+           ("transfer", 50, "transfer train plays each fresh training map this many episodes "
+            "per flood in its block: 24 blocks x 8 maps x 5 floods x 50 = 48,000 episodes, the "
+            "shipped Insurance policy (docs/insurance-transfer.md)")))
 EPOCH = Setting(
     "epoch", int, 50, "iterations per epoch, one point of the convergence curve (the report's "
     "50)", "run", low=1)
@@ -53,7 +56,9 @@ PAIRS = Setting(
            ("flood_speed", 50, "the study plays every flood x speed x method: half the standard "
             "pairs per map by default (docs/flood-speed was made with --pairs 20)"),
            ("premise", 20, "docs/insurance-transfer/premise.csv, made with the defaults, was "
-            "measured on 20 standard pairs per map")))
+            "measured on 20 standard pairs per map"),
+           ("transfer", 20, "transfer score plays 20 pairs on each of 10 maps per cell: 200 "
+            "episodes, the docs/insurance-transfer/ tables")))
 EVAL_PAIRS = Setting(
     "eval_pairs", int, PAIRS.default, "standard pairs per map for the final greedy evaluation",
     "run", low=0, high=PAIRS.high, zero="skip")

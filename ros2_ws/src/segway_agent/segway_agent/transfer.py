@@ -35,7 +35,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from hazard_sim import build
+from hazard_sim import build, runs
 from hazard_sim.generator import BenchmarkMap, map_set_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import N_ACTIONS, HazardWorld, Status
@@ -71,16 +71,17 @@ class TransferConfig:
     floods: tuple = FLOODS
     blocks: int = 24
     maps_per_block: int = 8
-    iterations: int = 50
+    iterations: int = runs.ITERATIONS.default_for("transfer")
     learner: str = "double_q"
+    # the declared learner defaults (alpha 0.2, gamma 0.95, epsilon from 1 to a floor of 0.05)
+    # but for the keys and a slower decay: epsilon reaches its floor after ~2/3 of the episodes
     learner_config: LearnerConfig = LearnerConfig(
-        alpha=0.2, gamma=0.95, backoff="home+compass",
-        epsilon=EpsilonSchedule(start=1.0, decay=0.99991, floor=0.05))
+        backoff="home+compass", epsilon=EpsilonSchedule(decay=0.99991))
     # the map prior (home) in the key: the robot keeps its map and pose when its sensors fail
     scenario: Scenario = Scenario(reward_failure=-0.5, reward_progress=0.05, home=True)
     deploy_levels: tuple = (1, 2)
     shield: bool = True  # deployed with the safety shield (policies.LearnedPolicy)
-    seed: int = 0
+    seed: int = runs.SEED.default
 
     def __post_init__(self) -> None:
         for name in ("blocks", "maps_per_block", "iterations"):
@@ -130,7 +131,7 @@ class TransferResult:
     successes: int = 0
     episodes: int = 0
     seconds: float = 0.0
-    maps: int = 0
+    map_count: int = 0  # training maps played
     curve: list = field(default_factory=list)  # per block: its training success rate
     tables: object = None  # the kernel's tables (KernelTables)
 
@@ -155,7 +156,7 @@ def train_transfer(cfg: TransferConfig, progress: bool = False) -> TransferResul
         i0 = next_index[kind]
         next_index[kind] = i0 + cfg.maps_per_block
         bms = [map_set_map("train", size, density, i, style) for i in range(i0, i0 + cfg.maps_per_block)]
-        res.maps += len(bms)
+        res.map_count += len(bms)
         ok = n = 0
         for flood in cfg.floods:
             sc = cfg.scenario.with_(size=size, density=density, flood_type=flood)
@@ -215,7 +216,8 @@ def episode_rng(seed: int, bm: BenchmarkMap, flood: str, pair: int) -> np.random
 
 
 def evaluate_maps(make: Callable[[], Policy], scenario: Scenario, maps: Sequence[BenchmarkMap],
-                  pairs: int = 100, seed: int = 0, kernel: bool | None = None) -> EvalResult:
+                  pairs: int = runs.PAIRS.default, seed: int = runs.SEED.default,
+                  kernel: bool | None = None) -> EvalResult:
     """``make()``'s policy on the first ``pairs`` pairs of every map in ``maps`` (all of the
     scenario's size), under the scenario's flood, sensors, rewards and step limit; a greedy
     :class:`LearnedPolicy` plays on the kernel. Every method faces the same episodes."""

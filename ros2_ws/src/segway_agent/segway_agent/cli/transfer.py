@@ -21,25 +21,24 @@ import csv
 import io
 import json
 import sys
-from dataclasses import replace
 from functools import partial
 from pathlib import Path
 from typing import Callable
 
 from hazard_sim import build
-from hazard_sim.clierrors import SEED, CliError, int_range
+from hazard_sim import runs, scenario
+from hazard_sim.clierrors import CliError, int_range
 from hazard_sim.clierrors import main as cli_main
 from hazard_sim.fileio import atomic_write_text
-from hazard_sim.generator import STYLES
+from hazard_sim.generator import STYLES, map_set_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.sensors import HOME_LEVELS
 
-from ..learners import BACKOFF, EpsilonSchedule
 from ..policies import DEFAULT_MEMORY, AStarPolicy, Policy, deployed_policy
 from ..qtable import load_learner, observation_meta, save_learner
 from ..training import table_scenario
-from ..transfer import FLOODS, TransferConfig, deployable, evaluate_maps, map_set, train_transfer
-from .options import add_memory_argument
+from ..transfer import FLOODS, TransferConfig, deployable, evaluate_maps, train_transfer
+from .options import add_learner_arguments, add_memory_argument, learner_config_of
 
 SIZES = (32, 64, 128, 256)
 
@@ -51,9 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = TransferConfig()
     t = sub.add_parser("train", help="train the transfer policy on generated training maps")
     t.add_argument("--out", type=Path, required=True, help="output folder")
-    t.add_argument("--seed", type=SEED, default=0)
+    runs.add_argument(t, runs.SEED)
     t.add_argument("--learner", choices=("double_q", "q"), default=d.learner)
-    t.add_argument("--backoff", choices=BACKOFF, default=d.learner_config.backoff)
     t.add_argument("--deploy-levels", type=int_range(0, 3), nargs="+", default=list(d.deploy_levels),
                    help="back-off levels the deployed table keeps (0 = the exact key)")
     t.add_argument("--sizes", type=int, nargs="+", default=list(d.sizes), choices=SIZES)
@@ -62,23 +60,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--floods", nargs="+", default=list(d.floods), choices=FLOODS)
     t.add_argument("--blocks", type=int_range(1, 100_000), default=d.blocks)
     t.add_argument("--maps-per-block", type=int_range(1, 1000), default=d.maps_per_block)
-    t.add_argument("--iterations", type=int_range(1, 100_000), default=d.iterations,
-                   help="episodes per map and flood in its block")
-    t.add_argument("--alpha", type=float, default=d.learner_config.alpha)
-    t.add_argument("--gamma", type=float, default=d.learner_config.gamma)
-    t.add_argument("--eps-decay", type=float, default=d.learner_config.epsilon.decay,
-                   help="epsilon factor per episode")
-    t.add_argument("--reward-failure", type=float, default=d.scenario.reward_failure)
-    t.add_argument("--reward-progress", type=float, default=d.scenario.reward_progress)
-    t.add_argument("--home", action=argparse.BooleanOptionalAction, default=d.scenario.home,
-                   help="the map prior in the key (hazard_sim.core.home_plan; the home* back-off "
-                        f"levels need it; default {d.scenario.home})")
-    t.add_argument("--window", type=int_range(1, 64), default=d.scenario.window,
-                   help=f"proximity window side [cells] (default {d.scenario.window})")
+    runs.add_argument(t, runs.ITERATIONS, "transfer", help="episodes per map and flood in its block")
     t.add_argument("--shield", action=argparse.BooleanOptionalAction, default=d.shield,
                    help="the table is deployed with the safety shield (never a move the window "
                         f"shows blocked or wet; policies.LearnedPolicy; default {d.shield})")
     t.add_argument("--keep-full", action="store_true", help="also save every level's tables")
+    add_learner_arguments(t, d.learner_config)
+    # the sensors (--home: the map prior, --window ...) and rewards; size, density and flood
+    # come from each block
+    scenario.add_arguments(t, groups=("sensors", "rewards"), defaults={
+        n: getattr(d.scenario, n) for n in scenario.names("sensors") + scenario.names("rewards")})
     s = sub.add_parser("score", help="score Q-tables (and baselines) on generated maps")
     s.add_argument("--qtable", type=Path, nargs="*", default=[])
     s.add_argument("--baselines", action="store_true", help="also A* and A*-now")
@@ -87,11 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128], choices=SIZES)
     s.add_argument("--densities", nargs="+", default=["sparse", "dense"], choices=("sparse", "dense"))
     s.add_argument("--floods", nargs="+", default=list(FLOODS), choices=FLOODS)
-    s.add_argument("--maps", type=int_range(1, 1000), default=10, help="maps per cell")
-    s.add_argument("--pairs", type=int_range(1, 100), default=20, help="pairs per map")
+    runs.add_argument(s, runs.MAPS, help="map indices of the split, per cell (as evaluate "
+                      "--map-set unseen reads them)")
+    runs.add_argument(s, runs.PAIRS, "transfer")
     add_memory_argument(s, help="the policy's loop-breaking memory [steps] (default "
                                 f"{DEFAULT_MEMORY}, what the agent node deploys)")
-    s.add_argument("--seed", type=SEED, default=0, help="seed of the episodes' flood draws")
+    runs.add_argument(s, runs.SEED, help="seed of the episodes' flood draws")
     s.add_argument("--out", type=Path, help="write the rows as CSV here")
     m = sub.add_parser("table", help="the results table: report protocol beside the shipped "
                                      "policy on unseen maps, with A* and A*-now")
@@ -161,16 +153,19 @@ def main(argv: list[str] | None = None) -> int:
 def _train(args) -> int:
     d = TransferConfig()
     if args.backoff in HOME_LEVELS and not args.home:
-        raise CliError(f"--backoff {args.backoff} reads the map prior: add --home")
-    lc = replace(d.learner_config, backoff=args.backoff, alpha=args.alpha, gamma=args.gamma,
-                 epsilon=EpsilonSchedule(start=1.0, decay=args.eps_decay, floor=0.05))
+        raise CliError(f"--backoff {args.backoff} reads the map prior: add --home true")
+    lc = learner_config_of(args, d.learner_config)
+    from ..kernel import LEARNER_SETTINGS as KERNEL_RUNS, settings_of
+    for name, value in settings_of(lc).items():
+        allowed = KERNEL_RUNS.get(name)
+        if allowed is not None and value not in allowed:
+            raise CliError(f"transfer train runs on the compiled kernel, which runs {name} "
+                           f"{' or '.join(map(repr, allowed))} only, got {value!r}")
     cfg = TransferConfig(sizes=tuple(args.sizes), densities=tuple(args.densities),
                          styles=tuple(args.styles), floods=tuple(args.floods), blocks=args.blocks,
                          maps_per_block=args.maps_per_block, iterations=args.iterations,
                          learner=args.learner, learner_config=lc,
-                         scenario=d.scenario.with_(reward_failure=args.reward_failure,
-                                                   reward_progress=args.reward_progress,
-                                                   home=args.home, window=args.window),
+                         scenario=scenario.from_args(args, d.scenario),
                          deploy_levels=tuple(args.deploy_levels), shield=args.shield,
                          seed=args.seed)
     res = train_transfer(cfg, progress=True)
@@ -178,7 +173,7 @@ def _train(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     record = {"config": {"scenario": cfg.scenario.to_dict(), "transfer": cfg.to_dict()},
               "deploy": {"shield": cfg.shield},
-              "summary": {"episodes": res.episodes, "maps": res.maps, "seconds": round(res.seconds, 1),
+              "summary": {"episodes": res.episodes, "maps": res.map_count, "seconds": round(res.seconds, 1),
                           "training_success": res.successes / res.episodes,
                           "states_per_level": res.learner.states_per_level()}}
     obs = observation_meta(build.sensor_config(cfg.scenario))
@@ -191,7 +186,7 @@ def _train(args) -> int:
     w.writeheader()
     w.writerows(res.curve)
     atomic_write_text(out / "curve.csv", buf.getvalue())
-    print(f"wrote {out}: {res.episodes} episodes on {res.maps} training maps in {res.seconds:.0f} s")
+    print(f"wrote {out}: {res.episodes} episodes on {res.map_count} training maps in {res.seconds:.0f} s")
     return 0
 
 
@@ -207,7 +202,7 @@ def _score(args) -> int:
     rows = []
     for size in args.sizes:
         for density in args.densities:
-            maps = map_set(args.split, size, density, args.maps, args.style)
+            maps = [map_set_map(args.split, size, density, i, args.style) for i in args.maps]
             for flood in args.floods:
                 methods: list[tuple[str, str, Scenario, Callable[[], Policy]]] = []
                 for name, lr, sc, meta in tables:
@@ -223,7 +218,7 @@ def _score(args) -> int:
                     row = {"split": args.split, "style": args.style, "size": size,
                            "density": density, "flood": flood, "method": method, "table": name,
                            "success_rate": round(ev.rate, 4), "successes": ev.successes,
-                           "episodes": ev.episodes, "maps": args.maps, "pairs": args.pairs}
+                           "episodes": ev.episodes, "maps": len(maps), "pairs": args.pairs}
                     rows.append(row)
                     print(f"{size} {density} {flood} {method} {name}: {ev.rate:.3f}", flush=True)
     if args.out:
