@@ -148,15 +148,22 @@ def _on_kernel(policy: Policy, kernel: bool | None, world: HazardWorld) -> bool:
 
 def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
              pairs: int = PAIRS.default, seed: int = SEED.default, split: str = "standard",
-             kernel: bool | None = None) -> EvalResult:
+             kernel: bool | None = None,
+             rng_of: Callable[[BenchmarkMap, int], np.random.Generator] | None = None
+             ) -> EvalResult:
     """Run ``make()``'s policy on ``pairs`` standard (or validation) pairs of each map in
-    ``maps`` (benchmark indices of the scenario's size and density, or map files'
-    :class:`BenchmarkMap` s, see :func:`cases_of`), under its flood, sensors, rewards and
-    step limit. A greedy :class:`LearnedPolicy` plays on the compiled kernel (``kernel``: as
-    for :func:`~segway_agent.training.train`), with the same results."""
+    ``maps`` (benchmark indices of the scenario's size and density, or
+    :class:`BenchmarkMap` s: map files', generated map sets', see :func:`cases_of`), under its
+    flood, sensors, rewards and step limit. Episode ``j`` of map ``bm`` draws its flood from
+    ``rng_of(bm, j)`` (default :func:`episode_rng_of` with ``seed`` and ``split``). A greedy
+    :class:`LearnedPolicy` plays on the compiled kernel (``kernel``: as for
+    :func:`~segway_agent.training.train`), with the same results."""
     fc = build.flood_config(scenario)
     sensors, rewards = build.sensor_config(scenario), build.reward_config(scenario)
     max_steps = scenario.steps_limit
+    if rng_of is None:
+        def rng_of(bm: BenchmarkMap, j: int) -> np.random.Generator:
+            return episode_rng_of(bm, seed, fc.kind, j, split)
     ok, ticks = 0, []
     outcomes = {s.name.lower(): 0 for s in Status if s != Status.RUNNING}
     n = 0
@@ -170,7 +177,7 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
             js = range(min(pairs, len(pp)))
             status, tk, broken = evaluate_episodes(
                 policy.learner, world, policy.memory, [(int(pp[j][0]), int(pp[j][1])) for j in js],
-                [episode_rng_of(bm, seed, fc.kind, j, split) for j in js],
+                [rng_of(bm, j) for j in js],
                 shield=policy.shield_for(world))
             policy.repeats_broken += broken
             for st, t in zip(status.tolist(), tk.tolist()):
@@ -182,7 +189,7 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
             continue
         for j in range(min(pairs, len(pp))):
             sx, sy, gx, gy = (int(v) for v in pp[j])
-            world.reset(episode_rng_of(bm, seed, fc.kind, j, split), start=(sx, sy), goal=(gx, gy))
+            world.reset(rng_of(bm, j), start=(sx, sy), goal=(gx, gy))
             policy.reset(world)
             act = policy.act
             while not world.done:

@@ -40,9 +40,9 @@ from hazard_sim.generator import BenchmarkMap, map_set_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import N_ACTIONS, HazardWorld, Status
 
-from .evaluation import EvalResult
+from .evaluation import EvalResult, evaluate
 from .learners import EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
-from .policies import LearnedPolicy, Policy
+from .policies import Policy
 from .training import learner_abstraction
 
 # the shipped Insurance policy (evaluate --policy insurance; see docs/insurance-transfer.md)
@@ -219,43 +219,12 @@ def evaluate_maps(make: Callable[[], Policy], scenario: Scenario, maps: Sequence
                   pairs: int = runs.PAIRS.default, seed: int = runs.SEED.default,
                   kernel: bool | None = None) -> EvalResult:
     """``make()``'s policy on the first ``pairs`` pairs of every map in ``maps`` (all of the
-    scenario's size), under the scenario's flood, sensors, rewards and step limit; a greedy
-    :class:`LearnedPolicy` plays on the kernel. Every method faces the same episodes."""
-    from .evaluation import _on_kernel
-
-    fc = build.flood_config(scenario)
-    sensors, rewards = build.sensor_config(scenario), build.reward_config(scenario)
-    ok, ticks, n = 0, [], 0
-    outcomes = {s.name.lower(): 0 for s in Status if s != Status.RUNNING}
-    for bm in maps:
-        world = HazardWorld(bm.map, fc, sensors, rewards, scenario.steps_limit)
-        policy = make()
-        js = range(min(pairs, len(bm.pairs)))
-        rngs = [episode_rng(seed, bm, fc.kind, j) for j in js]
-        if _on_kernel(policy, kernel, world):
-            from .kernel import evaluate_episodes
-            assert isinstance(policy, LearnedPolicy)
-            status, tk, broken = evaluate_episodes(
-                policy.learner, world, policy.memory,
-                [(int(bm.pairs[j][0]), int(bm.pairs[j][1])) for j in js], rngs,
-                shield=policy.shield_for(world))
-            results = list(zip(status.tolist(), tk.tolist()))
-        else:
-            results = []
-            for j in js:
-                sx, sy, gx, gy = (int(v) for v in bm.pairs[j])
-                world.reset(rngs[j], start=(sx, sy), goal=(gx, gy))
-                policy.reset(world)
-                while not world.done:
-                    world.step(policy.act(world))
-                results.append((int(world.status), world.tick))
-        for st, t in results:
-            n += 1
-            outcomes[Status(st).name.lower()] += 1
-            if st == Status.SUCCEEDED:
-                ok += 1
-                ticks.append(t)
-    return EvalResult(ok, n, float(np.mean(ticks)) if ticks else float("nan"), outcomes)
+    scenario's size), under the scenario's flood, sensors, rewards and step limit: that is
+    :func:`~segway_agent.evaluation.evaluate`, with the map sets' own flood draws
+    (:func:`episode_rng`), so every method faces the same episodes."""
+    kind = build.flood_config(scenario).kind
+    return evaluate(make, scenario, maps=maps, pairs=pairs, kernel=kernel,
+                    rng_of=lambda bm, j: episode_rng(seed, bm, kind, j))
 
 
 def map_set(split: str, size: int, density: str, count: int, style: str = "blocks",
