@@ -338,9 +338,6 @@ def float_range(low: float | None = None, high: float | None = None,
     return parse
 
 
-SEED = int_range(0)  # every seed of the project (numpy SeedSequence wants >= 0)
-
-
 def out_path(text: str):
     """An argparse ``type=`` for an output folder or file: a ``Path``, refusing an empty name
     (``--out ""`` would write into, and clean stale temporaries of, the current folder)."""
