@@ -142,7 +142,7 @@ class HazardRelocationEnv(gym.Env):
 
         n, k, r = self.sensors.window, self.sensors.regions, self.sensors.sonar_range
         self.action_space = spaces.Discrete(N_ACTIONS)
-        spaces_ = {
+        spaces_: dict[str, spaces.Space] = {
             "proximity": spaces.Box(0, 2, (n, n), np.uint8),
             "sonar": spaces.Box(1, r, (4,), np.uint8),
             "station": spaces.Box(0, 2, (k * k,), np.uint8),

@@ -146,9 +146,9 @@ def _padded_zone(obstacles: bytes, safe: bytes, shape: tuple[int, int], pad: int
     (w + h)``), not infinitely, so the reward stays finite and the map prior never heads there."""
     h, w = shape
     far = float(UNREACHABLE_DISTANCE * (w + h))
-    zd = np.full((h + 2 * pad, w + 2 * pad), far)
-    zd[pad:pad + h, pad:pad + w] = np.minimum(_zone_distance(obstacles, safe, shape), far)
-    zd = zd.ravel()
+    grid = np.full((h + 2 * pad, w + 2 * pad), far)
+    grid[pad:pad + h, pad:pad + w] = np.minimum(_zone_distance(obstacles, safe, shape), far)
+    zd = grid.ravel()
     zd.setflags(write=False)
     return zd, zd.tolist()
 
@@ -404,7 +404,7 @@ class HazardWorld:
         self.advance()
         st = self.status
         zd = self._zone_dist
-        if not self._shaping:
+        if not self._shaping or zd is None:
             r = core.reward(self._terms, st, self.blocked_last, False, 0.0, 0.0)
         else:
             r = core.reward(self._terms, st, self.blocked_last, True, zd[i0], zd[self._i])
