@@ -214,3 +214,88 @@ def test_the_gym_env_observes_the_map_prior_when_asked():
     assert bytes(obs["home"]) == info["key"][-2:]
     check_env(env, skip_render_check=True)
     assert "home" not in HazardEnv(size=32).reset(seed=0)[0]
+
+
+def _rewrite_meta(src, dst, change):
+    """A copy of Q-table file ``src`` with its JSON metadata changed by ``change(meta)``."""
+    import json
+    import zipfile
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename.startswith("meta"):
+                arr = np.load(__import__("io").BytesIO(data), allow_pickle=False)
+                meta = json.loads(bytes(arr).decode() if arr.dtype == np.uint8 else str(arr))
+                change(meta)
+                buf = __import__("io").BytesIO()
+                text = json.dumps(meta)
+                np.save(buf, np.frombuffer(text.encode(), np.uint8) if arr.dtype == np.uint8
+                        else np.array(text))
+                data = buf.getvalue()
+            zout.writestr(item, data)
+
+
+@pytest.mark.parametrize("training, words", [
+    ({"deploy": None}, "deploy"), ({"deploy": {"shield": "yes"}}, "shield"),
+    ({"deploy": {"shield": True, "extra": 1}}, "extra")])
+def test_a_bad_deploy_record_is_a_clear_error_not_a_crash(tmp_path, training, words):
+    from segway_agent.qtable import QTableError, load_learner
+    from segway_agent.transfer import INSURANCE_QTABLE
+    bad = tmp_path / "bad.npz"
+    _rewrite_meta(INSURANCE_QTABLE, bad, lambda m: m["training"].update(training))
+    with pytest.raises((QTableError, ValueError), match=words):
+        load_learner(bad)
+
+
+def test_a_bad_home_field_is_a_clear_error(tmp_path):
+    from segway_agent.qtable import QTableError, load_learner
+    from segway_agent.transfer import INSURANCE_QTABLE
+    bad = tmp_path / "bad.npz"
+    _rewrite_meta(INSURANCE_QTABLE, bad, lambda m: m["observation"].update(home="yes"))
+    with pytest.raises((QTableError, ValueError), match="home"):
+        load_learner(bad)
+
+
+def test_a_map_prior_table_refuses_keys_without_it():
+    from segway_agent.policies import deployed_policy
+    from segway_agent.qtable import load_learner
+    from segway_agent.transfer import INSURANCE_QTABLE, evaluate_maps, map_set
+    lr, meta = load_learner(INSURANCE_QTABLE)
+    sc = Scenario(size=32, reward_failure=-0.5, reward_progress=0.05)  # home false
+    for kernel in (None, False):  # None: the kernel's gate refuses it, the reference says why
+        with pytest.raises(ValueError, match="read the map prior"):
+            evaluate_maps(lambda: deployed_policy(lr, meta, 32), sc,
+                          map_set("validation", 32, "sparse", 1), pairs=2, kernel=kernel)
+
+
+@pytest.mark.parametrize("shield", [True, 1, 2, -1, 2.5])
+def test_the_shield_takes_a_window_side_of_three_or_more(shield):
+    from segway_agent.learners import DoubleQLearner, LearnerConfig
+    from segway_agent.policies import LearnedPolicy
+    with pytest.raises(ValueError, match="shield must be"):
+        LearnedPolicy(DoubleQLearner(8, LearnerConfig()), shield=shield)
+
+
+def test_a_window_under_three_cannot_train_with_the_shield():
+    from segway_agent.transfer import TransferConfig
+    with pytest.raises(ValueError, match="window of at least 3"):
+        TransferConfig(scenario=Scenario(home=True, window=2))
+    with pytest.raises(ValueError, match="shield must be true or false"):
+        TransferConfig(shield="no")
+
+
+def test_a_cells_score_does_not_depend_on_what_was_scored_before():
+    """The learner's tie-breaking RNG is reseeded per cell: a briefly trained table scores the
+    same after its RNG was used for something else."""
+    from segway_agent.policies import LearnedPolicy
+    from segway_agent.transfer import TransferConfig, evaluate_maps, map_set
+    _, lr = _small_transfer_table()  # briefly trained: many of its states still tie
+    maps = map_set("validation", 16, "dense", 4)
+    sc = TransferConfig().scenario.with_(size=16, density="dense", flood_type="A")
+    results = []
+    for used in (0, 137, 1000):
+        for _ in range(used):
+            lr.rng.random()
+        ev = evaluate_maps(lambda: LearnedPolicy(lr, memory=32, shield=8), sc, maps, pairs=20)
+        results.append((ev.successes, ev.mean_ticks, ev.outcomes))
+    assert results[0] == results[1] == results[2] and results[0][0] > 0

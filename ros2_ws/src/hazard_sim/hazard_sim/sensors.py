@@ -324,9 +324,17 @@ def key_abstraction(levels: str, cfg: SensorConfig):
                 wet |= 1 << a
         return bytes((fa, prog, near(k)[-1], wet))
 
+    size = cfg.key_size
+
+    def prior(k: bytes) -> bytes:
+        if len(k) != size:  # a key without the map prior: its last bytes would be sonar
+            raise ValueError(f"key levels {levels!r} read the map prior: a key of {size} bytes "
+                             f"(window {n}, home true), got {len(k)}")
+        return k[-2:]
+
     def home(k: bytes) -> bytes:
         s0, s1, s2, s3 = (bins[v] for v in k[nn:nn + 4])
-        return near(k) + k[-2:] + byte[s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)]
+        return near(k) + prior(k) + byte[s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)]
 
     def compass(k: bytes) -> bytes:
         win = k[:nn]
@@ -334,7 +342,7 @@ def key_abstraction(levels: str, cfg: SensorConfig):
         for a, j in ring:
             if win[j] == 2:
                 wet |= 1 << a
-        return k[-2:] + bytes((near(k)[-1], wet))
+        return prior(k) + bytes((near(k)[-1], wet))
 
     if names == ["home"]:
         return lambda k: (home(k),)

@@ -53,7 +53,7 @@ from hazard_sim import core
 from hazard_sim.core import FAILED, RUNNING, SUCCEEDED, TIMED_OUT, RewardTerms
 from hazard_sim.floods import NEVER, disc_stencil
 from hazard_sim.grid import HAZARD as HAZARD_CODE
-from hazard_sim.sensors import PLAN_ORDER, ObservationStation
+from hazard_sim.sensors import HOME_LEVELS, PLAN_ORDER, ObservationStation
 from hazard_sim.values import env_flag
 from hazard_sim.world import ACTIONS
 
@@ -163,6 +163,8 @@ def applies(learner, worlds=()) -> bool:
         return False
     if not _within(LEARNER_SETTINGS, settings_of(learner.config)):
         return False
+    if learner.config.backoff in HOME_LEVELS and not all(w.sensors.home for w in worlds):
+        return False  # its levels read the map prior, which these worlds' keys lack
     return all(_within(WORLD_SETTINGS, world_settings(w)) for w in worlds)
 
 

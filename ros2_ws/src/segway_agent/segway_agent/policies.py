@@ -89,8 +89,10 @@ class LearnedPolicy(Policy):
                  memory: int = MEMORY.default_for("library"), shield: int = 0) -> None:
         if not isinstance(memory, int) or memory < 0:
             raise ValueError(f"memory must be an int >= 0, got {memory!r}")
-        if not isinstance(shield, int) or shield < 0:
-            raise ValueError(f"shield must be an int >= 0 (the window side), got {shield!r}")
+        if isinstance(shield, bool) or not isinstance(shield, int) or shield < 0 or \
+                shield in (1, 2):
+            raise ValueError(f"shield must be 0 (off) or the keys' window side, at least 3 (a "
+                             f"window that shows every neighbour), got {shield!r}")
         self.learner = learner
         self.explore = explore
         self.memory = memory
@@ -155,15 +157,20 @@ class LearnedPolicy(Policy):
 def deploys_shield(meta: dict) -> bool:
     """Whether a Q-table file says it is deployed with the shield (its training record's
     ``deploy.shield``; files without one: no)."""
-    return bool(meta.get("training", {}).get("deploy", {}).get("shield", False))
+    return bool(((meta.get("training") or {}).get("deploy") or {}).get("shield", False))
 
 
 def deployed_policy(learner: TabularLearner, meta: dict, memory: int) -> LearnedPolicy:
     """The greedy policy of a Q-table file as it is deployed: ``memory`` steps of loop
     breaking, and the shield when the file says so (:func:`deploys_shield`), on its keys'
     window (``meta["observation"]["window"]``)."""
-    shield = int(meta.get("observation", {}).get("window", 0)) if deploys_shield(meta) else 0
-    return LearnedPolicy(learner, memory=memory, shield=shield)
+    if not deploys_shield(meta):
+        return LearnedPolicy(learner, memory=memory)
+    window = (meta.get("observation") or {}).get("window")
+    if not isinstance(window, int) or isinstance(window, bool):
+        raise ValueError("a table deployed with the shield needs its observation's window, "
+                         f"got {window!r}")
+    return LearnedPolicy(learner, memory=memory, shield=window)
 
 
 class AStarPolicy(Policy):

@@ -195,7 +195,7 @@ class DeployInfo(BaseModel):
 class TrainingInfo(BaseModel):
     model_config = OPEN
     config: Optional[ScenarioInfo] = None
-    deploy: Optional[DeployInfo] = None
+    deploy: DeployInfo = Field(default_factory=DeployInfo)  # not null: missing = no shield
 
 
 class QTableMeta(BaseModel):

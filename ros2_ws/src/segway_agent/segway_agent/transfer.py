@@ -42,12 +42,13 @@ from hazard_sim.world import N_ACTIONS, HazardWorld, Status
 
 from .evaluation import EvalResult, evaluate
 from .learners import EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
-from .policies import Policy
+from .policies import LearnedPolicy, Policy
 from .training import learner_abstraction
 
 # the shipped Insurance policy (evaluate --policy insurance; see docs/insurance-transfer.md)
 INSURANCE_QTABLE = Path(__file__).resolve().parent / "data" / "insurance_qtable.npz"
 EVAL_ENTROPY = 0x7E57  # the map-set episodes' own flood-draw stream
+TIE_ENTROPY = 0x71E5  # a learned policy's tie-breaking stream, per scored cell
 FLOODS = ("A", "B", "C", "D", "E")
 PAIR_DRAWS = 0x7EA2
 
@@ -94,6 +95,11 @@ class TransferConfig:
             object.__setattr__(self, "scenario", Scenario.from_dict(self.scenario))
         for name in ("sizes", "densities", "styles", "floods", "deploy_levels"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
+        if not isinstance(self.shield, bool):
+            raise ValueError(f"shield must be true or false, got {self.shield!r}")
+        if self.shield and self.scenario.window < 3:
+            raise ValueError(f"the shield needs a window of at least 3 cells (every neighbour "
+                             f"in view), got window {self.scenario.window}")
         bad = [f for f in self.floods if f not in FLOODS]
         if bad or not self.floods:
             raise ValueError(f"floods must be among {FLOODS}, got {self.floods!r}")
@@ -221,8 +227,16 @@ def evaluate_maps(make: Callable[[], Policy], scenario: Scenario, maps: Sequence
     """``make()``'s policy on the first ``pairs`` pairs of every map in ``maps`` (all of the
     scenario's size), under the scenario's flood, sensors, rewards and step limit: that is
     :func:`~segway_agent.evaluation.evaluate`, with the map sets' own flood draws
-    (:func:`episode_rng`), so every method faces the same episodes."""
+    (:func:`episode_rng`), so every method faces the same episodes. A learned policy's
+    tie-breaking RNG is reseeded from (``seed``, size, density, flood) first, so a cell's score
+    does not depend on what the learner played before it (``transfer score`` of one cell,
+    ``evaluate --map-set unseen`` and the full table agree)."""
     kind = build.flood_config(scenario).kind
+    probe = make()
+    if isinstance(probe, LearnedPolicy):
+        probe.learner.rng.seed(int(np.random.SeedSequence(
+            [seed, scenario.size, ("sparse", "dense").index(scenario.density), ord(kind),
+             TIE_ENTROPY]).generate_state(1)[0]))
     return evaluate(make, scenario, maps=maps, pairs=pairs, kernel=kernel,
                     rng_of=lambda bm, j: episode_rng(seed, bm, kind, j))
 

@@ -34,7 +34,7 @@ from hazard_sim.generator import STYLES, map_set_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.sensors import HOME_LEVELS
 
-from ..policies import DEFAULT_MEMORY, AStarPolicy, Policy, deployed_policy
+from ..policies import DEFAULT_MEMORY, AStarPolicy, Policy, deployed_policy, deploys_shield
 from ..qtable import load_learner, observation_meta, save_learner
 from ..training import table_scenario
 from ..transfer import FLOODS, TransferConfig, deployable, evaluate_maps, train_transfer
@@ -206,8 +206,10 @@ def _score(args) -> int:
             for flood in args.floods:
                 methods: list[tuple[str, str, Scenario, Callable[[], Policy]]] = []
                 for name, lr, sc, meta in tables:
-                    methods.append((f"insurance+mem{args.memory}" if args.memory else "insurance",
-                                    name, sc, partial(deployed_policy, lr, meta, args.memory)))
+                    label = ("insurance" + (f"+mem{args.memory}" if args.memory else "")
+                             + ("+shield" if deploys_shield(meta) else ""))
+                    methods.append((label, name, sc, partial(deployed_policy, lr, meta,
+                                                             args.memory)))
                 if args.baselines:
                     base = tables[0][2] if tables else TransferConfig().scenario
                     methods.append(("a*", "", base, lambda: AStarPolicy(forecast=True)))

@@ -458,9 +458,14 @@ class AgentNode(Node):
             key = observation_key(bytes(prox.cells), (son.north, son.east, son.south, son.west),
                                   station)
             if uses_home(self.table_meta):
-                # the map prior: the robot keeps its map and its pose when the sensors fail
-                if not self._same_tick("pose") or "map" not in self.latest or \
-                        "safe_zone" not in self.latest:
+                # the map prior: the robot keeps its map and its pose (localisation on that
+                # map) when its hazard sensors fail
+                if "map" not in self.latest or "safe_zone" not in self.latest:
+                    self.get_logger().warning(
+                        "Insurance waits for the latched map and safe_zone: its Q-tables read "
+                        "the map prior", throttle_duration_sec=THROTTLE)
+                    return
+                if not self._same_tick("pose"):
                     return
                 obst = self._array("map") > convert.OCCUPIED
                 safe = self._array("safe_zone") > convert.OCCUPIED
