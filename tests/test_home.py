@@ -168,6 +168,7 @@ def test_the_shield_is_the_same_on_the_kernel_and_never_takes_a_closed_move():
                 lr.rng.seed(3)
                 got[shield, kernel] = evaluate_maps(make, sc, maps, pairs=10, kernel=kernel).to_dict()
             assert got[shield, True] == got[shield, False], (flood, shield)
+        assert got[0, True] != got[8, True], flood  # the shield does change what happens
     # the Python path: with the shield, a chosen move is open whenever one is
     sc = cfg.scenario.with_(size=16, density="dense", flood_type="E")
     w = build.world(sc, maps[0].map)
@@ -299,3 +300,19 @@ def test_a_cells_score_does_not_depend_on_what_was_scored_before():
         ev = evaluate_maps(lambda: LearnedPolicy(lr, memory=32, shield=8), sc, maps, pairs=20)
         results.append((ev.successes, ev.mean_ticks, ev.outcomes))
     assert results[0] == results[1] == results[2] and results[0][0] > 0
+
+
+def test_map_prior_agrees_with_the_world_on_a_map_that_is_not_square():
+    from hazard_sim.generator import generate_streets
+    from hazard_sim.world import HazardWorld
+    g = generate_streets(40, 24, "dense", seed=2)
+    assert g.shape == (24, 40)
+    w = HazardWorld(g, sensors=SensorConfig(home=True))
+    rng = np.random.default_rng(0)
+    starts = np.argwhere(~g.obstacles & ~g.safe)[:, ::-1]
+    for e in range(6):
+        w.reset(e, start=tuple(int(v) for v in starts[rng.integers(len(starts))]))
+        while not w.done:
+            k = w.key()
+            assert k[-2:] == map_prior(g.obstacles, g.safe, w.proximity(), w.agent)
+            w.step(int(rng.integers(8)))
