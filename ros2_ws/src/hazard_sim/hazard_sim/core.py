@@ -147,14 +147,19 @@ def home_plan(win, zone, z0: int, zs: int, n: int):
     nearer the safe zone its end is (``zone`` at the robot minus at the target, capped at
     ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. On an open map the
     first move is the static shortest path's; where water stands on it, the way round it that
-    the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy arrays
-    (the compiled kernel compiles this very function)."""
-    c = n // 2
+    the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy arrays.
+    The search runs in :func:`home_plan_into` (what the compiled kernel compiles, with its own
+    work arrays); here on Python lists, which plain Python indexes fastest."""
     nn = n * n
+    return home_plan_into(win, zone, z0, zs, n, [-1] * nn, [NO_WAY] * nn, [0] * nn)
+
+
+def home_plan_into(win, zone, z0: int, zs: int, n: int, dist, first, queue):
+    """:func:`home_plan` with its work space given: ``dist``, ``first`` and ``queue`` hold at
+    least ``n * n`` ints each, ``dist`` all -1 and ``first`` all ``NO_WAY`` on entry (both are
+    left dirty: reset them before the next call)."""
+    c = n // 2
     start = c * n + c
-    dist = np.full(nn, -1, np.int64)
-    first = np.full(nn, NO_WAY, np.int64)
-    queue = np.empty(nn, np.int64)
     dist[start] = 0
     queue[0] = start
     tail = 1

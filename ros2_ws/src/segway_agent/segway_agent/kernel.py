@@ -788,7 +788,17 @@ def _water_dirs(wet, c):
     return north | (east << 1) | (south << 2) | (west << 3)
 
 
-_home_plan = njit(cache=True)(core.home_plan)  # the map prior, the engine's own function
+_home_plan_into = njit(cache=True)(core.home_plan_into)  # the map prior, the engine's search
+
+
+@njit(cache=True)
+def _home_plan(win, zone, z0, zs, n):
+    """:func:`hazard_sim.core.home_plan` on NumPy work arrays (the engine's search compiled)."""
+    nn = n * n
+    return _home_plan_into(win, zone, z0, zs, n, np.full(nn, -1, np.int64),
+                           np.full(nn, core.NO_WAY, np.int64), np.empty(nn, np.int64))
+
+
 _open_moves = njit(cache=True)(core.open_moves)  # the shield's open moves
 
 
