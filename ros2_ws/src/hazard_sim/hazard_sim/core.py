@@ -125,59 +125,35 @@ def reward(rw: RewardTerms, status: int, blocked, shaping, d0: float, d1: float)
 
 # home_plan's move order: the four orthogonal moves first, then the diagonals (action numbers)
 HOME_ORDER = (0, 2, 4, 6, 1, 3, 5, 7)
+WEST_ORDER = (6, 7, 5, 0, 4, 1, 3, 2)  # west_plan's: W, NW, SW, N, S, NE, SE, E
 _DX = (0, 1, 1, 1, 0, -1, -1, -1)  # hazard_sim.gridgraph.ACTIONS
 _DY = (-1, -1, 0, 1, 1, 1, 0, -1)
-NO_WAY = 8  # home_plan's first move when no cell of the window is nearer home
+NO_WAY = 8  # a plan's first move when no cell of the window is a better place to be
 HOME_GAIN_CAP = 15  # home_plan's gain is capped here [moves]
 
 
-def home_plan(win, zone, z0: int, zs: int, n: int):
-    """The map prior of the observation: which way home is, on the robot's static map, through
-    what it sees now.
-
-    A breadth-first search inside the ``n x n`` proximity window, from the robot (window cell
-    ``(c, c)``, ``c = n // 2``) over free cells (code 0 in ``win``, row-major, north first;
-    obstacles and water block; a diagonal move is refused when both orthogonal cells it passes
-    are not free), to the reached cell with the smallest ``zone`` value: the free-path distance
-    [moves] to the safe zone on the static map (water ignored; the robot's map, not its
-    sensors), ties to the fewest moves, then the search order (``HOME_ORDER``). Window cell
-    ``(r, col)``'s distance is ``zone[z0 + r * zs + col]``.
-
-    Returns ``(first move, gain)``: the action (0-7) of the path's first step and how many moves
-    nearer the safe zone its end is (``zone`` at the robot minus at the target, capped at
-    ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. On an open map the
-    first move is the static shortest path's; where water stands on it, the way round it that
-    the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy arrays.
-    The search runs in :func:`home_plan_into` (what the compiled kernel compiles, with its own
-    work arrays); here on Python lists, which plain Python indexes fastest."""
-    nn = n * n
-    return home_plan_into(win, zone, z0, zs, n, [-1] * nn, [NO_WAY] * nn, [0] * nn)
-
-
-def home_plan_into(win, zone, z0: int, zs: int, n: int, dist, first, queue):
-    """:func:`home_plan` with its work space given: ``dist``, ``first`` and ``queue`` hold at
-    least ``n * n`` ints each, ``dist`` all -1 and ``first`` all ``NO_WAY`` on entry (both are
-    left dirty: reset them before the next call)."""
+def window_search(win, n: int, order, dist, first, queue) -> int:
+    """Breadth-first search inside an ``n x n`` window (codes ``win``, row-major, north first)
+    from the robot's cell ``(c, c)``, ``c = n // 2``, over free cells (code 0; obstacles and
+    water block; a diagonal move is refused when both orthogonal cells it passes are not free),
+    trying the moves in ``order`` (action numbers). Fills ``dist[j]`` (moves) and ``first[j]``
+    (the first move of the path) for every reached cell ``j`` and lists them in ``queue`` in the
+    order reached; returns how many. ``dist`` must hold -1 and ``first`` ``NO_WAY`` on entry
+    (only reached cells are written). The one search of :func:`home_plan` and
+    :func:`west_plan`, plain Python on lists, compiled on arrays by the kernel."""
     c = n // 2
     start = c * n + c
     dist[start] = 0
     queue[0] = start
     tail = 1
-    best = start
-    zbest = zone[z0 + c * zs + c]
-    z_here = zbest
-    dbest = 0
     q = 0
     while q < tail:
         cur = queue[q]
         q += 1
         cy = cur // n
         cx = cur - cy * n
-        zc = zone[z0 + cy * zs + cx]
-        if zc < zbest or (zc == zbest and dist[cur] < dbest):
-            best, zbest, dbest = cur, zc, dist[cur]
         for o in range(8):
-            a = HOME_ORDER[o]
+            a = order[o]
             dx = _DX[a]
             dy = _DY[a]
             x = cx + dx
@@ -193,10 +169,93 @@ def home_plan_into(win, zone, z0: int, zs: int, n: int, dist, first, queue):
             first[j] = a if cur == start else first[cur]
             queue[tail] = j
             tail += 1
-    if best == start:
+    return tail
+
+
+def home_plan(win, zone, z0: int, zs: int, n: int):
+    """The map prior of the observation: which way home is, on the robot's static map, through
+    what it sees now.
+
+    :func:`window_search` inside the ``n x n`` proximity window (the four orthogonal moves
+    first, ``HOME_ORDER``), to the reached cell with the smallest ``zone`` value: the free-path
+    distance [moves] to the safe zone on the static map (water ignored; the robot's map, not
+    its sensors), ties to the fewest moves, then the search order. Window cell ``(r, col)``'s
+    distance is ``zone[z0 + r * zs + col]``.
+
+    Returns ``(first move, gain)``: the action (0-7) of the path's first step and how many moves
+    nearer the safe zone its end is (``zone`` at the robot minus at the target, capped at
+    ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. On an open map the
+    first move is the static shortest path's; where water stands on it, the way round it that
+    the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy arrays.
+    Here the search runs on Python lists; the kernel compiles :func:`window_search` and
+    :func:`home_target` and runs them on arrays."""
+    nn = n * n
+    dist, first, queue = [-1] * nn, [NO_WAY] * nn, [0] * nn
+    tail = window_search(win, n, HOME_ORDER, dist, first, queue)
+    return home_target(zone, z0, zs, n, dist, first, queue, tail)
+
+
+def home_target(zone, z0: int, zs: int, n: int, dist, first, queue, tail: int):
+    """:func:`home_plan`'s choice among the ``tail`` cells :func:`window_search` reached."""
+    c = n // 2
+    z_here = zone[z0 + c * zs + c]
+    best = queue[0]
+    zbest = z_here
+    dbest = 0
+    for k in range(1, tail):
+        j = queue[k]
+        zj = zone[z0 + (j // n) * zs + j % n]
+        if zj < zbest or (zj == zbest and dist[j] < dbest):
+            best, zbest, dbest = j, zj, dist[j]
+    if best == queue[0]:
         return NO_WAY, 0
     gain = z_here - zbest
     return int(first[best]), int(min(gain, HOME_GAIN_CAP))
+
+
+def west_plan(win, n: int):
+    """A local plan toward the west (the ``plan`` / ``heading`` back-off keys):
+    :func:`window_search` with the moves west first (``WEST_ORDER``), to the reached cell of
+    the smallest column, then the fewest moves, then the smallest ``|row - c|``, then the
+    smallest row. Returns ``(first move, progress)``: the action (0-7) of the path's first step
+    and ``c - target column``; ``(NO_WAY, 0)`` when no free cell west of the robot's column is
+    reachable."""
+    nn = n * n
+    dist, first, queue = [-1] * nn, [NO_WAY] * nn, [0] * nn
+    tail = window_search(win, n, WEST_ORDER, dist, first, queue)
+    return west_target(n, dist, first, queue, tail)
+
+
+def west_target(n: int, dist, first, queue, tail: int):
+    """:func:`west_plan`'s choice among the ``tail`` cells :func:`window_search` reached."""
+    c = n // 2
+    best = queue[0]
+    b0, b1, b2, b3 = c, 0, 0, c
+    for k in range(1, tail):
+        j = queue[k]
+        cy = j // n
+        cx = j - cy * n
+        k0, k1, k2, k3 = cx, dist[j], abs(cy - c), cy
+        if (k0 < b0 or (k0 == b0 and (k1 < b1 or (k1 == b1 and (k2 < b2 or (k2 == b2
+                                                                            and k3 < b3)))))):
+            best = j
+            b0, b1, b2, b3 = k0, k1, k2, k3
+    if best == queue[0]:
+        return NO_WAY, 0
+    return int(first[best]), c - best % n
+
+
+def wet_ring(win, n: int) -> int:
+    """Bit ``a`` set when the robot's neighbour in action ``a``'s direction holds water (code 2
+    in the ``n x n`` window ``win``; neighbours outside the window read dry)."""
+    c = n // 2
+    ring = 0
+    for a in range(8):
+        x = c + _DX[a]
+        y = c + _DY[a]
+        if 0 <= x < n and 0 <= y < n and win[y * n + x] == 2:
+            ring |= 1 << a
+    return ring
 
 
 def open_moves(win, n: int) -> int:

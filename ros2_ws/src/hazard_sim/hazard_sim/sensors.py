@@ -29,13 +29,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from . import core
 from .config import check_known
 from .floods import NEVER
-from .gridgraph import ACTIONS as _MOVES  # the 8 moves in action order
 from .scenario import SETTINGS, check
 
 SONAR_DIRECTIONS = ("north", "east", "south", "west")
-PLAN_ORDER = (6, 7, 5, 0, 4, 1, 3, 2)  # west_plan's move order: W, NW, SW, N, S, NE, SE, E
+PLAN_ORDER = core.WEST_ORDER  # west_plan's move order: W, NW, SW, N, S, NE, SE, E
 
 
 @dataclass(frozen=True)
@@ -171,45 +171,11 @@ HOME_LEVELS = ("home", "home+near", "home+compass")  # need the map prior (``Sen
 
 
 def west_plan(win: bytes, n: int) -> tuple[int, int]:
-    """A local plan toward the west in an ``n x n`` window (codes row-major, agent at
-    ``(c, c)``, ``c = n // 2``): breadth-first search from the agent over free cells (code 0;
-    obstacles and water block), trying the 8 moves west first (``PLAN_ORDER``: W, NW, SW, N,
-    S, NE, SE, E), a diagonal move refused when both orthogonal cells it passes are not free.
-    The target is the reached cell of the smallest column, then the fewest moves, then the
-    smallest ``|row - c|``, then the smallest row.
-    Returns ``(first move, progress)``: the action (0-7) of the path's first step and
-    ``c - target column``; ``(8, 0)`` when no free cell west of the agent's column is
-    reachable."""
-    c = n // 2
-    start = c * n + c
-    nn = n * n
-    dist = [-1] * nn
-    first = [8] * nn
-    dist[start] = 0
-    queue = [start]
-    best, best_key = start, (c, 0, 0, c)
-    q = 0
-    while q < len(queue):
-        cur = queue[q]
-        q += 1
-        cy, cx = divmod(cur, n)
-        k = (cx, dist[cur], abs(cy - c), cy)
-        if k < best_key:
-            best, best_key = cur, k
-        for a in PLAN_ORDER:
-            dx, dy = _MOVES[a]
-            x, y = cx + dx, cy + dy
-            if not (0 <= x < n and 0 <= y < n):
-                continue
-            j = y * n + x
-            if dist[j] >= 0 or win[j] != 0:
-                continue
-            if dx and dy and win[cy * n + x] != 0 and win[y * n + cx] != 0:
-                continue
-            dist[j] = dist[cur] + 1
-            first[j] = a if cur == start else first[cur]
-            queue.append(j)
-    return (first[best], c - best % n) if best != start else (8, 0)
+    """:func:`hazard_sim.core.west_plan`: a local plan toward the west in an ``n x n`` window
+    (codes row-major, agent at ``(c, c)``, ``c = n // 2``): ``(first move, progress)``, the
+    action (0-7) of the first step of the shortest path to the westmost reachable column and
+    how many columns west that is; ``(8, 0)`` when nothing west is reachable."""
+    return core.west_plan(win, n)
 
 
 def sonar_bin(v: int) -> int:
@@ -312,17 +278,10 @@ def key_abstraction(levels: str, cfg: SensorConfig):
         s0, s1, s2, s3 = (bins[v] for v in k[nn:nn + 4])
         return near(k) + bytes((fa, prog, s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)))
 
-    ring = [(a, (c + dy) * n + c + dx) for a, (dx, dy) in enumerate(_MOVES)
-            if 0 <= c + dx < n and 0 <= c + dy < n]
-
     def heading(k: bytes) -> bytes:
         win = k[:nn]
         fa, prog = west_plan(win, n)
-        wet = 0
-        for a, j in ring:
-            if win[j] == 2:
-                wet |= 1 << a
-        return bytes((fa, prog, near(k)[-1], wet))
+        return bytes((fa, prog, near(k)[-1], core.wet_ring(win, n)))
 
     size = cfg.key_size
 
@@ -337,12 +296,7 @@ def key_abstraction(levels: str, cfg: SensorConfig):
         return near(k) + prior(k) + byte[s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)]
 
     def compass(k: bytes) -> bytes:
-        win = k[:nn]
-        wet = 0
-        for a, j in ring:
-            if win[j] == 2:
-                wet |= 1 << a
-        return prior(k) + bytes((near(k)[-1], wet))
+        return prior(k) + bytes((near(k)[-1], core.wet_ring(k, n)))
 
     if names == ["home"]:
         return lambda k: (home(k),)

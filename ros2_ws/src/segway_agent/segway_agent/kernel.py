@@ -53,7 +53,7 @@ from hazard_sim import core
 from hazard_sim.core import FAILED, RUNNING, SUCCEEDED, TIMED_OUT, RewardTerms
 from hazard_sim.floods import NEVER, disc_stencil
 from hazard_sim.grid import HAZARD as HAZARD_CODE
-from hazard_sim.sensors import HOME_LEVELS, PLAN_ORDER, ObservationStation
+from hazard_sim.sensors import HOME_LEVELS, ObservationStation
 from hazard_sim.values import env_flag
 from hazard_sim.world import ACTIONS
 
@@ -82,9 +82,6 @@ _LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
                 "plan+heading": (LEVEL_PLAN, LEVEL_HEADING), "home": (LEVEL_HOME,),
                 "home+near": (LEVEL_HOME, LEVEL_NEAR),
                 "home+compass": (LEVEL_HOME, LEVEL_COMPASS)}
-_MOVE_DX = np.array([0, 1, 1, 1, 0, -1, -1, -1], np.int64)  # hazard_sim.gridgraph.ACTIONS
-_MOVE_DY = np.array([-1, -1, 0, 1, 1, 1, 0, -1], np.int64)
-_PLAN_ORDER = np.array(PLAN_ORDER, np.int64)
 CLOSED = -1  # a stamped field's obstacles and safe cells: below every arrival, read as never
 
 
@@ -730,51 +727,27 @@ def _sonar_bin(v):
     return 0 if v <= 1 else (1 if v <= 3 else (2 if v <= 7 else 3))
 
 
+# the engine's window search and the two plans' choices (hazard_sim.core), compiled
+_window_search = njit(cache=True)(core.window_search)
+_west_target = njit(cache=True)(core.west_target)
+_home_target = njit(cache=True)(core.home_target)
+_wet_ring = njit(cache=True)(core.wet_ring)
+_WEST_ORDER = core.WEST_ORDER
+_HOME_ORDER = core.HOME_ORDER
+
+
+@njit(cache=True)
+def _work(nn):
+    """A window search's work arrays: dist (-1), first (NO_WAY), queue."""
+    return np.full(nn, -1, np.int64), np.full(nn, core.NO_WAY, np.int64), np.empty(nn, np.int64)
+
+
 @njit(cache=True)
 def _west_plan(src, n):
-    """:func:`hazard_sim.sensors.west_plan` of the window ``src[:n*n]``: (first move, progress)."""
-    c = n // 2
-    nn = n * n
-    start = c * n + c
-    dist = np.full(nn, -1, np.int64)
-    first = np.full(nn, 8, np.int64)
-    queue = np.empty(nn, np.int64)
-    dist[start] = 0
-    queue[0] = start
-    tail = 1
-    best = start
-    b0, b1, b2, b3 = c, 0, 0, c
-    q = 0
-    while q < tail:
-        cur = queue[q]
-        q += 1
-        cy = cur // n
-        cx = cur - cy * n
-        k0, k1, k2, k3 = cx, dist[cur], abs(cy - c), cy
-        if (k0 < b0 or (k0 == b0 and (k1 < b1 or (k1 == b1 and (k2 < b2 or (k2 == b2
-                                                                            and k3 < b3)))))):
-            best = cur
-            b0, b1, b2, b3 = k0, k1, k2, k3
-        for o in range(8):
-            a = _PLAN_ORDER[o]
-            dx = _MOVE_DX[a]
-            dy = _MOVE_DY[a]
-            x = cx + dx
-            y = cy + dy
-            if x < 0 or x >= n or y < 0 or y >= n:
-                continue
-            j = y * n + x
-            if dist[j] >= 0 or src[j] != 0:
-                continue
-            if dx != 0 and dy != 0 and src[cy * n + x] != 0 and src[y * n + cx] != 0:
-                continue
-            dist[j] = dist[cur] + 1
-            first[j] = a if cur == start else first[cur]
-            queue[tail] = j
-            tail += 1
-    if best == start:
-        return 8, 0
-    return first[best], c - (best % n)
+    """:func:`hazard_sim.core.west_plan` of the window ``src[:n*n]``."""
+    dist, first, queue = _work(n * n)
+    tail = _window_search(src, n, _WEST_ORDER, dist, first, queue)
+    return _west_target(n, dist, first, queue, tail)
 
 
 @njit(cache=True)
@@ -788,15 +761,12 @@ def _water_dirs(wet, c):
     return north | (east << 1) | (south << 2) | (west << 3)
 
 
-_home_plan_into = njit(cache=True)(core.home_plan_into)  # the map prior, the engine's search
-
-
 @njit(cache=True)
 def _home_plan(win, zone, z0, zs, n):
-    """:func:`hazard_sim.core.home_plan` on NumPy work arrays (the engine's search compiled)."""
-    nn = n * n
-    return _home_plan_into(win, zone, z0, zs, n, np.full(nn, -1, np.int64),
-                           np.full(nn, core.NO_WAY, np.int64), np.empty(nn, np.int64))
+    """:func:`hazard_sim.core.home_plan`: the map prior."""
+    dist, first, queue = _work(n * n)
+    tail = _window_search(win, n, _HOME_ORDER, dist, first, queue)
+    return _home_target(zone, z0, zs, n, dist, first, queue, tail)
 
 
 _open_moves = njit(cache=True)(core.open_moves)  # the shield's open moves
@@ -813,26 +783,14 @@ def _level_key(kind, src, n, out, wet, hoff):
         out[0] = src[hoff]
         out[1] = src[hoff + 1]
         out[2] = _water_dirs(wet, c)
-        ring = 0
-        for a in range(8):
-            x = c + _MOVE_DX[a]
-            y = c + _MOVE_DY[a]
-            if 0 <= x < n and 0 <= y < n and src[y * n + x] == HAZARD_CODE:
-                ring |= 1 << a
-        out[3] = ring
+        out[3] = _wet_ring(src, n)
         return 4
     if kind == LEVEL_HEADING:
         fa, prog = _west_plan(src, n)
         out[0] = fa
         out[1] = prog
         out[2] = _water_dirs(wet, c)
-        ring = 0
-        for a in range(8):
-            x = c + _MOVE_DX[a]
-            y = c + _MOVE_DY[a]
-            if 0 <= x < n and 0 <= y < n and src[y * n + x] == HAZARD_CODE:
-                ring |= 1 << a
-        out[3] = ring
+        out[3] = _wet_ring(src, n)
         return 4
     if kind == LEVEL_LAYOUT:
         for j in range(n * n):
