@@ -12,7 +12,8 @@ with the process pool, compares ``results.csv`` and ``curves.csv`` byte for byte
 nodes and the wall times, and stops the cluster: only the processes it
 started (found by its own session folder), never ``ray stop``, which would end every Ray on the
 machine. Exit 0 when the files are identical, both nodes were alive and started workers, and
-every socket was on loopback; 1 otherwise.
+every socket was on loopback; 1 otherwise. SIGTERM (and Ctrl-C) stop the cluster the same way
+before the script exits (143, 130): a killed run leaves no Ray processes behind.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -101,12 +103,16 @@ class Cluster:
         self.second = ["--address", self.address, *node_args(ports[8:14], base + 50)]
 
     def start(self) -> "Cluster":
-        for args in (self.head, self.second):
-            r = subprocess.run([*ray_start_cmd(), *args], env=self.env, capture_output=True,
-                               text=True, timeout=180)
-            if r.returncode != 0:
-                self.stop()
-                raise RuntimeError(f"ray start {' '.join(args[:2])} failed:\n{r.stdout}\n{r.stderr}")
+        try:
+            for args in (self.head, self.second):
+                r = subprocess.run([*ray_start_cmd(), *args], env=self.env, capture_output=True,
+                                   text=True, timeout=180)
+                if r.returncode != 0:
+                    raise RuntimeError(f"ray start {' '.join(args[:2])} failed:\n{r.stdout}\n"
+                                       f"{r.stderr}")
+        except BaseException:  # a failed start, or SIGTERM / Ctrl-C while a node starts
+            self.stop()
+            raise
         return self
 
     def pids(self) -> list[int]:
@@ -162,7 +168,20 @@ class Cluster:
         return out
 
     def stop(self) -> None:
-        """End the processes this cluster started (by id), then remove its session folder."""
+        """End the processes this cluster started (by id), then remove its session folder. A
+        SIGTERM meanwhile waits until they are gone."""
+        held: list[int] = []
+        main = threading.current_thread() is threading.main_thread()
+        old = signal.signal(signal.SIGTERM, lambda s, f: held.append(s)) if main else None
+        try:
+            self._stop()
+        finally:
+            if main:
+                signal.signal(signal.SIGTERM, old)
+                if held:
+                    signal.raise_signal(signal.SIGTERM)
+
+    def _stop(self) -> None:
         import psutil
         for sig, wait in ((signal.SIGTERM, 10.0), (signal.SIGKILL, 5.0)):
             pids = self.pids()
@@ -197,11 +216,19 @@ def bench(out: Path, *extra: str, env=None) -> float:
     return time.perf_counter() - t0
 
 
+def _terminated(signum, frame) -> None:
+    """SIGTERM: unwind (``Cluster.__exit__`` stops the nodes), exit 143; a second SIGTERM while
+    the cluster is being stopped is ignored, so the stop is not cut short."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise SystemExit(128 + signum)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--keep", type=Path, help="keep both benchmark outputs here")
     args = ap.parse_args()
+    signal.signal(signal.SIGTERM, _terminated)  # Python's default would skip every `finally`
     work = Path(tempfile.mkdtemp(prefix="ray-two-nodes-"))
     try:
         t0 = time.perf_counter()
@@ -211,7 +238,7 @@ def main() -> int:
             addrs = cl.listening()
             print(f"cluster at {cl.address}: {len(nodes)} nodes "
                   f"{[(n['ip'], n['cpus']) for n in nodes]}, started in {started:.1f} s, "
-                  f"session folder {cl.temp}")
+                  f"session folder {cl.temp}", flush=True)
             print(f"listening addresses of its {len(cl.pids())} processes: {sorted(addrs)}")
             # the benchmark as a user runs it: nothing but --address tells it about the cluster
             ray_wall = bench(work / "ray", "--backend", "ray", "--address", cl.address)
@@ -236,4 +263,7 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        sys.exit(130)

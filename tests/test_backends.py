@@ -173,3 +173,35 @@ def test_two_node_ray_cluster_on_loopback_gives_the_process_pool_results():
     left = [p.pid for p in psutil.process_iter(["cmdline"])
             if folder in " ".join(p.info["cmdline"] or [])]
     assert not left, f"cluster processes left running: {left}"
+
+
+def test_two_node_ray_script_stops_its_cluster_on_sigterm():
+    """A SIGTERM to scripts/ray_two_nodes.py while its cluster runs stops both nodes (it used
+    to exit at once and leave them running) and exits 143."""
+    _ray_or_skip()
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+    import psutil
+    script = Path(__file__).resolve().parent.parent / "scripts" / "ray_two_nodes.py"
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()  # printed once both nodes are up
+        assert "session folder " in line, line + proc.stderr.read()[-3000:]
+        folder = line.split("session folder ", 1)[1].split()[0]
+
+        def cluster():
+            return [p.pid for p in psutil.process_iter(["cmdline"])
+                    if folder in " ".join(p.info["cmdline"] or [])]
+
+        assert cluster(), "no cluster processes found while the script runs"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 143, proc.stderr.read()[-3000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert not cluster(), f"cluster processes left running: {cluster()}"
+    assert not Path(folder).exists()
