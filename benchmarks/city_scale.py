@@ -11,14 +11,17 @@ Per map size (sparse benchmark maps, the scenario's defaults otherwise), printed
   ten;
 * ``eval``: the trained greedy policy on the kernel (episodes/s) and the A* baselines ``a*``
   (forecast) and ``a*-now`` (replanning) on ``--astar-pairs`` pairs of 2 maps under flood
-  ``--astar-flood`` (per-map caches warm): steps/s and
-  success rate, on the compiled planner and, up to ``--reference-up-to``, on the Python
-  reference planner (``HAZARD_KERNEL=0``) for the speed-up, checking the outcomes are equal;
+  ``--astar-flood`` (per-map caches warm): steps/s and success rate with whole episodes
+  compiled (:mod:`segway_agent.astar_episodes`, what ``evaluate`` runs), with the compiled
+  planner in the Python episode loop, and, up to ``--reference-up-to``, with the Python
+  reference planner and loop (``HAZARD_KERNEL=0``, the code before issue 17), checking the
+  outcomes are equal (``--repeats``: the median of that many interleaved runs);
 * MiniGrid's bare ``EmptyEnv(size).step()`` measured in the same run, and the ratios.
 
 The machine may be shared: figures are noisy; compare the ratios measured in the same run.
 
     .venv/bin/python benchmarks/city_scale.py [--sizes 32 64 128 256 512 1024] [--many-maps 100]
+    .venv/bin/python benchmarks/city_scale.py --sizes 128 256 --astar-only --repeats 3
 """
 
 from __future__ import annotations
@@ -26,37 +29,24 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 import sys
 import time
 
 import numpy as np
 
 from engine_speed import minigrid_rate  # this folder's MiniGrid measurement
-from hazard_sim import generator
+from hazard_sim import build, generator
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import HazardWorld
 from segway_agent import kernel
 from segway_agent.evaluation import evaluate
 from segway_agent.learners import make_learner
-from segway_agent.policies import LearnedPolicy, Policy, make_policy
+from segway_agent.policies import LearnedPolicy, make_policy
 from segway_agent.settings import DEFAULT_SETTINGS, apply_settings, load_settings
 from segway_agent.training import TrainConfig, learner_abstraction, train
 
 GROUPS = load_settings(DEFAULT_SETTINGS)
-
-
-class Counting(Policy):
-    """A policy that counts its steps."""
-
-    def __init__(self, inner: Policy) -> None:
-        self.inner, self.steps, self.name = inner, 0, inner.name
-
-    def reset(self, world=None) -> None:
-        self.inner.reset(world)
-
-    def act(self, world) -> int:
-        self.steps += 1
-        return self.inner.act(world)
 
 
 def map_costs(size: int, n: int) -> tuple[float, float]:
@@ -67,7 +57,7 @@ def map_costs(size: int, n: int) -> tuple[float, float]:
     maps = [generator.benchmark_map(size, "sparse", i) for i in range(n)]
     t1 = time.perf_counter()
     for bm in maps:
-        HazardWorld(bm.map, sc.flood_config(), sc.sensor_config(), sc.reward_config(),
+        HazardWorld(bm.map, build.flood_config(sc), build.sensor_config(sc), build.reward_config(sc),
                     sc.steps_limit)
     return (t1 - t0) / n, (time.perf_counter() - t1) / n
 
@@ -91,7 +81,7 @@ def many_maps_rate(cfg: TrainConfig, n_maps: int, episodes: int) -> tuple[float,
     t0 = time.perf_counter()
     sc = cfg.scenario
     bms = [generator._benchmark_map(sc.size, "sparse", i) for i in range(n_maps)]
-    worlds = [HazardWorld(bm.map, sc.flood_config(), sc.sensor_config(), sc.reward_config(),
+    worlds = [HazardWorld(bm.map, build.flood_config(sc), build.sensor_config(sc), build.reward_config(sc),
                           sc.steps_limit) for bm in bms]
     learner = make_learner(cfg.learner, 8, cfg.learner_config, seed=0,
                            abstraction=learner_abstraction(cfg.learner_config, cfg.sensors))
@@ -116,22 +106,47 @@ def many_maps_rate(cfg: TrainConfig, n_maps: int, episodes: int) -> tuple[float,
     return steps / (time.perf_counter() - t1), setup
 
 
-def astar_run(name: str, sc: Scenario, pairs: int, compiled: bool):
+ASTAR_MODES = {"episodes": "compiled episodes", "planner": "compiled planner, Python loop",
+               "reference": "Python reference"}
+
+
+def astar_run(name: str, sc: Scenario, pairs: int, mode: str):
     """(steps/s, success rate, outcomes) of an A* baseline on 2 maps (the worlds' per-map
-    caches warm: the maps' set-up is not the planner's)."""
+    caches warm: the maps' set-up is not the planner's). ``mode``: ``episodes`` (whole episodes
+    compiled, :mod:`segway_agent.astar_episodes`: what ``evaluate`` runs), ``planner`` (the
+    compiled planner in the Python episode loop, ``kernel=False``) or ``reference`` (the Python
+    planner and loop, ``HAZARD_KERNEL=0``: the code before issue 17)."""
     evaluate(lambda: make_policy(name), sc, maps=(0, 1), pairs=1)
-    os.environ["HAZARD_KERNEL"] = "1" if compiled else "0"
-    pols: list[Counting] = []
+    os.environ["HAZARD_KERNEL"] = "0" if mode == "reference" else "1"
+    try:
+        t0 = time.perf_counter()
+        ev = evaluate(lambda: make_policy(name), sc, maps=(0, 1), pairs=pairs,
+                      kernel=False if mode == "planner" else None)
+        dt = time.perf_counter() - t0
+    finally:
+        os.environ["HAZARD_KERNEL"] = "1"
+    return ev.steps / dt, ev.rate, ev.outcomes
 
-    def make():
-        pols.append(Counting(make_policy(name)))
-        return pols[-1]
 
+def train_and_evaluate(size: int, cfg: TrainConfig, args, mg) -> None:
+    """The training rows (10 maps, optionally many) and the greedy evaluation of one size."""
+    train_rate(config(size, args.flood, 1))  # warm the per-map caches
+    res, rate = train_rate(cfg)
+    ratio = f" = {rate / mg:.0f}x MiniGrid" if mg else ""
+    print(f"[{size}] train (kernel, 10 maps, {args.iterations} it, "
+          f"{res.learner.updates:,} steps): {rate:,.0f} steps/s{ratio}", flush=True)
+    if args.many_maps and size <= args.many_maps_up_to:
+        episodes = 10 * args.iterations
+        r10, s10 = many_maps_rate(cfg, 10, episodes)
+        rn, sn = many_maps_rate(cfg, args.many_maps, episodes)
+        print(f"[{size}] {episodes} episodes on 10 maps: {r10:,.0f} steps/s (set-up "
+              f"{s10:.2f} s before); on {args.many_maps} maps: {rn:,.0f} steps/s (set-up "
+              f"{sn:.2f} s before): {rn / r10:.0%} of the ten-map rate", flush=True)
     t0 = time.perf_counter()
-    ev = evaluate(make, sc, maps=(0, 1), pairs=pairs)
+    ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, pairs=100)
     dt = time.perf_counter() - t0
-    os.environ["HAZARD_KERNEL"] = "1"
-    return sum(p.steps for p in pols) / dt, ev.rate, ev.outcomes
+    print(f"[{size}] evaluate greedy (kernel): {ev.episodes / dt:,.0f} episodes/s, "
+          f"success {ev.rate:.1%}", flush=True)
 
 
 def main() -> int:
@@ -151,6 +166,11 @@ def main() -> int:
     ap.add_argument("--reference-up-to", type=int, default=256,
                     help="largest size at which the Python reference A* is timed too")
     ap.add_argument("--minigrid-steps", type=int, default=20_000)
+    ap.add_argument("--astar-only", action="store_true",
+                    help="only the maps' costs and the A* runs (no training, no greedy evaluation)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="A* runs: time each mode this many times, interleaved, and print the "
+                         "median")
     args = ap.parse_args()
     if kernel.numba is None:
         print("numba is not installed", file=sys.stderr)
@@ -169,36 +189,28 @@ def main() -> int:
         print(f"[{size}] maps: generate {gen:.3f} s/map, build the world {build:.3f} s/map",
               flush=True)
         cfg = config(size, args.flood, args.iterations)
-        train_rate(config(size, args.flood, 1))  # warm the per-map caches
-        res, rate = train_rate(cfg)
-        ratio = f" = {rate / mg:.0f}x MiniGrid" if mg else ""
-        print(f"[{size}] train (kernel, 10 maps, {args.iterations} it, "
-              f"{res.learner.updates:,} steps): {rate:,.0f} steps/s{ratio}", flush=True)
-        if args.many_maps and size <= args.many_maps_up_to:
-            episodes = 10 * args.iterations
-            r10, s10 = many_maps_rate(cfg, 10, episodes)
-            rn, sn = many_maps_rate(cfg, args.many_maps, episodes)
-            print(f"[{size}] {episodes} episodes on 10 maps: {r10:,.0f} steps/s (set-up "
-                  f"{s10:.2f} s before); on {args.many_maps} maps: {rn:,.0f} steps/s (set-up "
-                  f"{sn:.2f} s before): {rn / r10:.0%} of the ten-map rate", flush=True)
-        t0 = time.perf_counter()
-        ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, pairs=100)
-        dt = time.perf_counter() - t0
-        print(f"[{size}] evaluate greedy (kernel): {ev.episodes / dt:,.0f} episodes/s, "
-              f"success {ev.rate:.1%}", flush=True)
+        if not args.astar_only:
+            train_and_evaluate(size, cfg, args, mg)
         asc = cfg.scenario.with_(flood_type=args.astar_flood)
         pairs = min(args.astar_pairs, max(5, args.astar_pairs * 128 // size))
+        modes = ["episodes", "planner"] + (["reference"] if size <= args.reference_up_to else [])
         for name in ("a*", "a*-now"):
-            fast, rate_f, out_f = astar_run(name, asc, pairs, True)
-            line = (f"[{size}] evaluate {name}, flood {args.astar_flood}, "
-                    f"{2 * pairs} episodes: compiled "
-                    f"{fast:,.0f} steps/s" + (f" = {fast / mg:.0f}x MiniGrid" if mg else "")
-                    + f", success {rate_f:.1%}")
-            if size <= args.reference_up_to:
-                slow, rate_s, out_s = astar_run(name, asc, pairs, False)
-                assert out_s == out_f, f"{name}: outcomes differ {out_s} vs {out_f}"
-                line += f"; Python reference {slow:,.0f} steps/s: {fast / slow:.1f}x, same outcomes"
-            print(line, flush=True)
+            runs: dict = {m: [] for m in modes}
+            for _ in range(args.repeats):  # interleaved: a burst of load hits every mode alike
+                for m in modes:
+                    runs[m].append(astar_run(name, asc, pairs, m))
+            rate = {m: statistics.median(r[0] for r in runs[m]) for m in modes}
+            outs = {m: runs[m][0][1:] for m in modes}
+            for m in modes:
+                assert outs[m] == outs["episodes"], f"{name}: {m} outcomes differ"
+            parts = [f"{ASTAR_MODES[m]} {rate[m]:,.0f} steps/s" for m in modes]
+            if mg:
+                parts[0] += f" = {rate['episodes'] / mg:.0f}x MiniGrid"
+            ratios = [f"{rate['episodes'] / rate[m]:.1f}x the {ASTAR_MODES[m]}" for m in modes[1:]]
+            print(f"[{size}] evaluate {name}, flood {args.astar_flood}, {2 * pairs} episodes, "
+                  f"median of {args.repeats}: " + "; ".join(parts) + f"; success "
+                  f"{outs['episodes'][0]:.1%} in every mode (same outcomes); compiled episodes: "
+                  + ", ".join(ratios), flush=True)
     return 0
 
 

@@ -263,3 +263,68 @@ def test_plan_refuses_bad_shapes_and_goals():
         plan(m.codes(), (6, 1), m.safe)
     with pytest.raises(ValueError, match="arrival field has shape"):
         plan(m.codes(), (5, 1), m.safe, arrival=np.zeros((3, 3), np.int32))
+
+
+# --- whole A* episodes compiled (segway_agent.astar_episodes) against the Python loop ---------
+def _astar_runs(make, scenario, kernel, maps=(0, 1, 2), pairs=20):
+    import json
+    from segway_agent.evaluation import evaluate
+    pols = []
+
+    def made():
+        pols.append(make())
+        return pols[-1]
+
+    ev = evaluate(made, scenario, maps=maps, pairs=pairs, kernel=kernel)
+    # as JSON: a NaN mean over no successes equals itself; the RNG state says every tie-break
+    # draw was the same
+    return json.dumps([ev.to_dict(), ev.steps,
+                       [(p.replans, p.fallbacks, p.rng.bit_generator.state["state"]) for p in pols]])
+
+
+ASTAR_CASES = [dict(forecast=True), dict(forecast=False), dict(forecast=True, target="goal"),
+               dict(forecast=False, target="goal"), dict(forecast=True, margin=3)]
+
+
+@pytest.mark.parametrize("flood", list("ABCDE"))
+@pytest.mark.parametrize("speed", [0.0, 3.0])  # 3: fast water, no dry path: best-effort moves
+def test_compiled_astar_episodes_equal_the_python_loop(flood, speed):
+    from hazard_sim.scenario import Scenario
+    from segway_agent import astar_episodes
+    from hazard_sim import build
+    sc = Scenario(size=32, density="dense", flood_type=flood, flood_speed=speed)
+    world = HazardWorld(benchmark_map(32, "dense", 0).map, build.flood_config(sc))
+    fallbacks = 0
+    for kw in ASTAR_CASES:
+        assert astar_episodes.applies(AStarPolicy(**kw), world)
+        fast = _astar_runs(lambda: AStarPolicy(**kw), sc, None)
+        slow = _astar_runs(lambda: AStarPolicy(**kw), sc, False)
+        assert fast == slow, kw
+        fallbacks += sum(p[1] for p in __import__("json").loads(fast)[2])
+    if speed:
+        assert fallbacks > 0  # the best-effort move and its random ties were exercised
+
+
+def test_compiled_astar_episodes_gate():
+    """The no-forecast margin (a dilated hazard), HAZARD_KERNEL=0 and kernel=False keep the
+    Python loop; its results are the reference's either way."""
+    from hazard_sim.scenario import Scenario
+    from segway_agent import astar_episodes
+    world = HazardWorld(benchmark_map(32, "sparse", 0).map, FloodConfig("A"))
+    assert not astar_episodes.applies(AStarPolicy(forecast=False, margin=1), world)
+    assert astar_episodes.applies(AStarPolicy(forecast=False), world)
+    sc = Scenario(size=32, flood_type="B")
+    a = _astar_runs(lambda: AStarPolicy(forecast=False, margin=1), sc, None, maps=(0,), pairs=10)
+    b = _astar_runs(lambda: AStarPolicy(forecast=False, margin=1), sc, False, maps=(0,), pairs=10)
+    assert a == b
+
+
+def test_compiled_astar_episodes_on_a_larger_map():
+    """128x128, the size the speed target is measured at: a* and a*-now, floods A and E."""
+    from hazard_sim.scenario import Scenario
+    for flood in "AE":
+        sc = Scenario(size=128, flood_type=flood)
+        for name in ("a*", "a*-now"):
+            fast = _astar_runs(lambda: make_policy(name), sc, None, maps=(3,), pairs=8)
+            slow = _astar_runs(lambda: make_policy(name), sc, False, maps=(3,), pairs=8)
+            assert fast == slow, (flood, name)

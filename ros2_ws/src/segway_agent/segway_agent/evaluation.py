@@ -14,7 +14,7 @@ only for the final numbers, so nothing is tuned on the episodes it is scored on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 
@@ -25,6 +25,7 @@ from hazard_sim.generator import FILE_ENTROPY, BenchmarkMap, benchmark_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import HazardWorld, Status
 
+from . import astar_episodes
 from .policies import LearnedPolicy, Policy
 
 
@@ -45,6 +46,7 @@ class EvalResult:
     episodes: int
     mean_ticks: float          # over successful episodes (nan if none)
     outcomes: dict
+    steps: int = field(default=-1, compare=False)  # ticks of all episodes (not in to_dict)
 
     @property
     def rate(self) -> float:
@@ -151,11 +153,13 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
     ``maps`` (benchmark indices of the scenario's size and density, or map files'
     :class:`BenchmarkMap` s, see :func:`cases_of`), under its flood, sensors, rewards and
     step limit. A greedy :class:`LearnedPolicy` plays on the compiled kernel (``kernel``: as
-    for :func:`~segway_agent.training.train`), with the same results."""
+    for :func:`~segway_agent.training.train`), an :class:`~.policies.AStarPolicy` on
+    :mod:`.astar_episodes` (unless ``kernel`` is False or the planner is not compiled), with
+    the same results."""
     fc = build.flood_config(scenario)
     sensors, rewards = build.sensor_config(scenario), build.reward_config(scenario)
     max_steps = scenario.steps_limit
-    ok, ticks = 0, []
+    ok, ticks, steps = 0, [], 0
     outcomes = {s.name.lower(): 0 for s in Status if s != Status.RUNNING}
     n = 0
     for bm in cases_of(scenario, maps):
@@ -172,6 +176,20 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
             policy.repeats_broken += broken
             for st, t in zip(status.tolist(), tk.tolist()):
                 n += 1
+                steps += t
+                outcomes[Status(st).name.lower()] += 1
+                if st == Status.SUCCEEDED:
+                    ok += 1
+                    ticks.append(t)
+            continue
+        if kernel is not False and astar_episodes.applies(policy, world):
+            js = range(min(pairs, len(pp)))
+            status, tk = astar_episodes.astar_episodes(
+                policy, world, [pp[j] for j in js],
+                [episode_rng_of(bm, seed, fc.kind, j, split) for j in js])
+            for st, t in zip(status.tolist(), tk.tolist()):
+                n += 1
+                steps += t
                 outcomes[Status(st).name.lower()] += 1
                 if st == Status.SUCCEEDED:
                     ok += 1
@@ -185,8 +203,9 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
             while not world.done:
                 world.step(act(world))
             n += 1
+            steps += world.tick
             outcomes[world.status.name.lower()] += 1
             if world.status == Status.SUCCEEDED:
                 ok += 1
                 ticks.append(world.tick)
-    return EvalResult(ok, n, float(np.mean(ticks)) if ticks else float("nan"), outcomes)
+    return EvalResult(ok, n, float(np.mean(ticks)) if ticks else float("nan"), outcomes, steps)

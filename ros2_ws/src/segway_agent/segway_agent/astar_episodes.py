@@ -1,0 +1,296 @@
+"""The A* baselines' evaluation episodes compiled: :class:`~.policies.AStarPolicy` in numba.
+
+A fast path, not a second definition (as :mod:`.kernel` is for the learned policies). The
+policy (:meth:`~.policies.AStarPolicy.act_full`), the planner (:func:`.planner.plan_reference`,
+compiled as :func:`.planner._astar`) and the world (:class:`hazard_sim.world.HazardWorld`) stay
+the readable reference. Here one call plays all of a map's episodes: per step the policy's
+"does the rest of the plan still hold" test, a replan when it does not (the same search as
+:func:`.planner._astar`, reading the cell codes of the current tick from the static codes and
+the episode's arrival field instead of a codes array: a cell is hazard at tick ``t`` when its
+arrival is ``<= t``, as ``HazardWorld.codes()`` marks it), the best-effort move when no dry
+path exists (:func:`.planner.best_effort_action`, its ties broken by the policy's own NumPy
+``Generator``, drawn with numba's implementation, checked by :func:`.kernel.draws_match`), and
+the engine's step (:func:`.kernel._step`, :mod:`hazard_sim.core`'s functions). The Python
+episode loop spent about 8 microseconds a step in ``HazardWorld.step`` and the policy's
+``act``; the planner itself was a fifth of it.
+
+Results are the same as the Python loop's, action for action (``tests/test_planner.py``
+compares whole episodes, outcomes, ticks, replans and fallbacks on every flood type, with and
+without the forecast, both targets). The gate (:func:`applies`): numba, ``HAZARD_KERNEL`` not 0,
+the world's settings in the kernel's gate, NumPy's draws reproduced, and a margin only with the
+forecast (the no-forecast margin dilates the hazard: the Python loop runs it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hazard_sim.core import RUNNING
+from hazard_sim.floods import NEVER
+from hazard_sim.grid import HAZARD, OBSTACLE
+
+from . import kernel as K
+from .planner import _DX, _DY, DIAGONAL_COST, _sift_down, _sift_up, compiled
+
+njit = K.njit
+
+
+@njit(cache=True)
+def _hazard(sta, fld, tick, y, x):
+    """Whether cell ``(x, y)`` is hazard at ``tick`` (``HazardWorld.codes()`` == HAZARD)."""
+    return sta[y, x] == HAZARD or fld[y, x] <= tick
+
+
+@njit(cache=True)
+def _search(sta, fld, tick, safe, use_goal, gx, gy, zone, forecast, margin, sx, sy, cap, diag,
+            stamp, gen, g, f, ticks, parent, pos, heap):
+    """:func:`.planner._astar` on the codes of ``tick`` (static codes ``sta``, arrival
+    ``fld``), the forecast being ``fld`` itself; margin only with the forecast. Returns
+    ``(found, the safe cell reached)``; the caller walks ``parent`` back to the start."""
+    h, w = sta.shape
+    s = sy * w + sx
+    stamp[s] = gen
+    g[s] = 0.0
+    f[s] = float(max(abs(sx - gx), abs(sy - gy))) if use_goal else zone[sy, sx]
+    ticks[s] = 0
+    parent[s] = -1
+    heap[0] = s
+    pos[s] = 0
+    size = 1
+    expanded = 0
+    while size > 0:
+        i = heap[0]
+        size -= 1
+        if size > 0:
+            heap[0] = heap[size]
+            pos[heap[0]] = 0
+            _sift_down(heap, pos, f, g, 0, size)
+        pos[i] = -1  # closed
+        expanded += 1
+        x = i % w
+        y = i // w
+        if safe[y, x] and i != s:
+            return True, i
+        if expanded > cap:
+            break
+        k = ticks[i] + 1
+        gi = g[i]
+        for a in range(8):
+            dx = _DX[a]
+            dy = _DY[a]
+            nx = x + dx
+            ny = y + dy
+            if nx < 0 or nx >= w or ny < 0 or ny >= h or sta[ny, nx] == OBSTACLE:
+                continue
+            if dx != 0 and dy != 0 and sta[y, nx] == OBSTACLE and sta[ny, x] == OBSTACLE:
+                continue  # no squeezing between two obstacles
+            if _hazard(sta, fld, tick, ny, nx):
+                continue
+            j = ny * w + nx
+            seen = stamp[j] == gen
+            if seen and pos[j] < 0:
+                continue  # closed
+            if forecast and fld[ny, nx] <= tick + k + margin and not safe[ny, nx]:
+                continue
+            ng = gi + (diag if dx != 0 and dy != 0 else 1.0)
+            if seen and not ng < g[j]:
+                continue
+            g[j] = ng
+            f[j] = ng + (float(max(abs(nx - gx), abs(ny - gy))) if use_goal else zone[ny, nx])
+            ticks[j] = k
+            parent[j] = i
+            if not seen:
+                stamp[j] = gen
+                heap[size] = j
+                pos[j] = size
+                size += 1
+            _sift_up(heap, pos, f, g, pos[j])
+    return False, -1
+
+
+@njit(cache=True)
+def _holds(sta, fld, path, k0, n, ax, ay, forecast, tick, margin):
+    """:func:`.planner._path_ok` on the codes of ``tick``: the rest ``path[k0:n]`` starts next
+    to the agent, no cell of it is closed now, and (forecast) each is entered before its water."""
+    if k0 >= n:
+        return False
+    w = sta.shape[1]
+    if max(abs(path[k0] % w - ax), abs(path[k0] // w - ay)) != 1:
+        return False
+    for k in range(k0, n):
+        x = path[k] % w
+        y = path[k] // w
+        if sta[y, x] != 0 or fld[y, x] <= tick:
+            return False
+        if forecast and fld[y, x] <= tick + (k - k0 + 1) + margin:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _towards(x, y, c, w):
+    """:func:`.planner.action_towards` from ``(x, y)`` to the neighbouring flat cell ``c``."""
+    dx = c % w - x
+    dy = c // w - y
+    for a in range(8):
+        if _DX[a] == dx and _DY[a] == dy:
+            return a
+    return -1
+
+
+@njit(cache=True)
+def _shut(sta, cx, cy):
+    h, w = sta.shape
+    return cx < 0 or cx >= w or cy < 0 or cy >= h or sta[cy, cx] == OBSTACLE
+
+
+@njit(cache=True)
+def _best_effort(sta, fld, tick, safe, zone, forecast, x, y, rng, cands):
+    """:func:`.planner.best_effort_action` (``target_distance`` = the zone distance, ties at
+    random from the policy's ``rng``)."""
+    h, w = sta.shape
+    nc = 0
+    best_d = 0
+    best_t = 0.0
+    for a in range(8):
+        dx = _DX[a]
+        dy = _DY[a]
+        nx = x + dx
+        ny = y + dy
+        if _shut(sta, nx, ny) or (dx != 0 and dy != 0 and _shut(sta, nx, y) and _shut(sta, x, ny)):
+            continue
+        if _hazard(sta, fld, tick, ny, nx):  # codes != 0: only free cells
+            continue
+        if forecast:
+            danger = -min(int(fld[ny, nx]), NEVER)
+        else:
+            danger = 0
+            for yy in range(max(0, ny - 3), min(h, ny + 4)):
+                for xx in range(max(0, nx - 3), min(w, nx + 4)):
+                    if _hazard(sta, fld, tick, yy, xx):
+                        danger += 1
+        tgt = zone[ny, nx]
+        if nc == 0 or danger < best_d or (danger == best_d and tgt < best_t):
+            best_d, best_t = danger, tgt
+            cands[0] = a
+            nc = 1
+        elif danger == best_d and tgt == best_t:
+            cands[nc] = a
+            nc += 1
+    if nc == 0:
+        return 0  # boxed in: the engine leaves the agent in place
+    if nc == 1:
+        return cands[0]
+    return cands[rng.integers(0, nc)]
+
+
+@njit(cache=True)
+def _episodes(cw, fields, field_of, starts, goals, safe, zone, forecast, use_goal, margin, rng,
+              out_status, out_ticks, counts):
+    """Every episode ``ep`` from cell ``starts[ep]`` (goal ``goals[ep]``) on arrival field
+    ``fields[field_of[ep]]`` (padded as the kernel's); ``counts`` += [replans, fallbacks]."""
+    h, w, W, pad = cw.height, cw.width, cw.W, cw.pad
+    H = fields.shape[1] // W
+    sta_p, allo, saf, zon_p = cw.static[0], cw.allowed[0], cw.safe[0], cw.zone[0]
+    sta = sta_p.reshape(H, W)[pad:pad + h, pad:pad + w]
+    n = h * w
+    cap = 4 * h * w + 16
+    stamp = np.zeros(n, np.int32)
+    g = np.empty(n, np.float64)
+    f = np.empty(n, np.float64)
+    ticks = np.empty(n, np.int64)
+    parent = np.empty(n, np.int64)
+    pos = np.empty(n, np.int64)
+    heap = np.empty(n, np.int64)
+    path = np.empty(n, np.int64)
+    cands = np.zeros(8, np.int64)
+    st = np.zeros(6, np.int64)
+    gen = 0
+    for ep in range(starts.shape[0]):
+        field = fields[field_of[ep]]
+        fld = field.reshape(H, W)[pad:pad + h, pad:pad + w]
+        x, y = starts[ep, 0], starts[ep, 1]
+        gx, gy = goals[ep, 0], goals[ep, 1]
+        st[0] = (y + pad) * W + x + pad
+        st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
+        plan_n = -1  # no plan (the policy's reset); else the plan's length, ``k`` its next cell
+        k = 0
+        while st[4] == RUNNING:
+            ax, ay, tick = st[1], st[2], st[3]
+            if plan_n >= 0 and _holds(sta, fld, path, k, plan_n, ax, ay, forecast, tick, margin):
+                a = _towards(ax, ay, path[k], w)
+                k += 1
+            else:
+                counts[0] += 1
+                k = 0
+                if safe[ay, ax]:
+                    plan_n = 0  # already safe: an empty plan, stay
+                    a = 0
+                else:
+                    gen += 1
+                    found, end = _search(sta, fld, tick, safe, use_goal, gx, gy, zone, forecast,
+                                         margin, ax, ay, cap, DIAGONAL_COST, stamp, gen, g, f,
+                                         ticks, parent, pos, heap)
+                    if found:
+                        s = ay * w + ax
+                        m = 0
+                        j = end
+                        while j != s:
+                            m += 1
+                            j = parent[j]
+                        j = end
+                        for q in range(m - 1, -1, -1):
+                            path[q] = j
+                            j = parent[j]
+                        plan_n = m
+                        a = _towards(ax, ay, path[0], w)
+                        k = 1
+                    else:
+                        plan_n = -1
+                        counts[1] += 1
+                        a = _best_effort(sta, fld, tick, safe, zone, forecast, ax, ay, rng,
+                                         cands)
+            K._step(cw, sta_p, allo, saf, field, zon_p, st, a)
+        out_status[ep] = st[4]
+        out_ticks[ep] = st[3]
+
+
+def applies(policy, world) -> bool:
+    """Whether ``policy``'s episodes on ``world`` run compiled (see the module docstring)."""
+    from .policies import AStarPolicy
+    return (type(policy) is AStarPolicy and compiled() and K.numba is not None
+            and not K.disabled_by_env()
+            and K._within(K.WORLD_SETTINGS, K.world_settings(world))
+            and (policy.forecast or policy.margin == 0) and K.draws_match())
+
+
+def astar_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
+    """``policy``'s episodes on ``world``, episode ``i`` from pair ``pairs[i]`` (start x, y,
+    safe point x, y) with its flood drawn from ``rngs[i]`` as ``world.reset(rngs[i], ...)``
+    draws it, the policy reset before each, as :func:`~.evaluation.evaluate`'s loop plays them.
+    Returns ``(status, ticks)`` per episode; the policy's ``replans``, ``fallbacks`` and RNG
+    advance as they would there (its ``last_plan`` is not kept)."""
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 4)
+    n = len(pairs)
+    wa = K.WorldArrays([world])
+    if world.flood.kind == "E":  # a field per episode, from the world's own draws
+        fields = np.stack([wa._padded(world.flood_field(r)) for r in rngs]) if n else \
+            np.zeros((0, wa.fields.shape[1]), np.int32)
+        field_of = np.arange(n, dtype=np.int64)
+    else:  # A-D: the map's one field
+        fields = wa.fields[:1]
+        field_of = np.zeros(n, np.int64)
+    status = np.zeros(n, np.int64)
+    ticks = np.zeros(n, np.int64)
+    counts = np.zeros(2, np.int64)
+    policy.reset(world)
+    safe = np.ascontiguousarray(world.map.safe)
+    zone = np.ascontiguousarray(policy._zone(world.map.safe), np.float64)
+    _episodes(wa.cell, np.ascontiguousarray(fields), field_of,
+              np.ascontiguousarray(pairs[:, :2]), np.ascontiguousarray(pairs[:, 2:]), safe, zone,
+              bool(policy.forecast), policy.target == "goal", int(policy.margin), policy.rng,
+              status, ticks, counts)
+    policy.replans += int(counts[0])
+    policy.fallbacks += int(counts[1])
+    policy.reset(world)
+    return status, ticks
