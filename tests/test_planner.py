@@ -328,3 +328,24 @@ def test_compiled_astar_episodes_on_a_larger_map():
             fast = _astar_runs(lambda: make_policy(name), sc, None, maps=(3,), pairs=8)
             slow = _astar_runs(lambda: make_policy(name), sc, False, maps=(3,), pairs=8)
             assert fast == slow, (flood, name)
+
+
+def test_zone_cache_is_not_fooled_by_a_reused_array_id():
+    """AStarPolicy caches the zone distance per safe mask; it keyed the cache by ``id(safe)``,
+    which a new array takes once the old one is freed (the agent node builds a mask per
+    message), and then planned with the old map's distances."""
+    pol = AStarPolicy()
+    a = np.zeros((6, 6), bool)
+    a[0, 0] = True
+    old = id(a)
+    assert pol._zone(a)[5, 5] == 5
+    del a
+    for _ in range(1000):  # CPython hands the freed object's memory to the next array
+        b = np.zeros((6, 6), bool)
+        if id(b) == old:
+            break
+        del b
+    else:  # none did (the cache holds the old one now): any new array must still be right
+        b = np.zeros((6, 6), bool)
+    b[5, 5] = True
+    assert pol._zone(b)[5, 5] == 0 and pol._zone(b)[0, 0] == 5

@@ -337,6 +337,10 @@ def test_startup_line_names_the_station_only_for_tables_that_use_it():
     assert "regions 2, forecast 8" in full
 
 
+def _stamp(msg) -> tuple[int, int]:
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
+
+
 def test_markers_show_robot_start_safe_zone_and_forecast_front(ctx):
     """RViz markers beside the OccupancyGrids: the robot where pose says, its start, every
     safe-zone cell, and the station's front (cells flooding within its horizon)."""
@@ -352,12 +356,13 @@ def test_markers_show_robot_start_safe_zone_and_forecast_front(ctx):
     g = Graph(ctx, probe, station, AgentNode(context=ctx), world)
     try:
         assert g.spin(lambda: world.world.tick >= 5 and got["forecast_front"], timeout=30)
-        assert g.spin(lambda: got["markers"] and got["markers"][-1].markers[0].header.stamp ==
-                      got["pose"][-1].header.stamp, timeout=10)
+        # markers go out at most 20 times a second: the pose sent with the last of them
+        assert g.spin(lambda: got["markers"] and _stamp(got["markers"][-1].markers[0]) in
+                      {_stamp(p) for p in got["pose"]}, timeout=10)
     finally:
         g.close()
     by_ns = {m.ns: m for m in got["markers"][-1].markers}
-    pose = got["pose"][-1].pose.position
+    pose = next(p for p in got["pose"] if _stamp(p) == _stamp(by_ns["robot"])).pose.position
     robot = by_ns["robot"].pose.position
     assert (robot.x, robot.y) == (pose.x, pose.y) and by_ns["robot"].type == Marker.SPHERE
     assert len(by_ns["safe_zone"].points) == int(world.world.map.safe.sum())

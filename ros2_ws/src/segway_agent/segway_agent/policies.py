@@ -133,7 +133,7 @@ class AStarPolicy(Policy):
         self._path: list[tuple[int, int]] = []  # the current plan's cells; _k: the next one
         self._flat: np.ndarray | None = None     # the same as flat indices (compiled plans)
         self._k = 0
-        self._zone_cache: tuple[int, np.ndarray] | None = None
+        self._zone_cache: tuple[np.ndarray, np.ndarray] | None = None
         self.replans = self.fallbacks = 0
         self.last_plan: Plan | None = None
 
@@ -143,9 +143,10 @@ class AStarPolicy(Policy):
         self._k = 0
 
     def _zone(self, safe: np.ndarray) -> np.ndarray:
-        key = id(safe)
-        if self._zone_cache is None or self._zone_cache[0] != key:
-            self._zone_cache = (key, chebyshev_distance_to(safe))
+        """The zone distance of the safe mask ``safe``, cached for that array object (held
+        here: an id alone could be a new array's once the old one is freed)."""
+        if self._zone_cache is None or self._zone_cache[0] is not safe:
+            self._zone_cache = (safe, chebyshev_distance_to(safe))
         return self._zone_cache[1]
 
     def act(self, world: HazardWorld) -> int:

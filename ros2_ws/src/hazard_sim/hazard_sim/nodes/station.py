@@ -6,7 +6,9 @@ partition, FLOODED now, FORECAST within ``forecast`` ticks, or CLEAR. It publish
 tick (so a lockstep graph stays deterministic) and re-broadcasts the latest vector at ``rate``
 Hz, its own rate. This is the only global information the robot keeps when its sensors fail.
 For RViz it also publishes ``forecast_front`` (visualization_msgs/MarkerArray, latched): the
-cells the water reaches within the forecast horizon, at every new tick.
+cells the water reaches within the forecast horizon, at a new tick at most 20 times a second
+(and at tick 0): hundreds of cubes a tick on a 256x256 map cost more than the rest of the
+station's tick in a fast lockstep graph.
 An episode is named by the world's ``(run_id, episode)``, so a restarted world is a new one.
 ``regions``, ``forecast`` and ``rate`` take effect at once (``ros2 param set``).
 """
@@ -14,6 +16,7 @@ An episode is named by the world's ``(run_id, episode)``, so a restarted world i
 from __future__ import annotations
 
 import sys
+import time
 
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
@@ -28,6 +31,7 @@ from .common.qos import LATCHED, STREAM
 from .common.runner import spin_node
 
 PARAMETERS = {s.name: s for s in STATION}
+FRONT_PERIOD = 0.05  # [s] forecast_front is published at most this often (RViz only)
 
 
 class StationNode(Node):
@@ -45,7 +49,8 @@ class StationNode(Node):
         self.pub = self.create_publisher(HazardRegions, "hazard_regions", STREAM)
         self.pub_front = self.create_publisher(MarkerArray, "forecast_front", LATCHED)
         self.arrival = None  # the episode's arrival field [ticks], row 0 north
-        self._front_tick = -1
+        self._front_tick = -1  # the tick of the last forecast_front published
+        self._front_sent = -1e9  # [s, monotonic] when
         self._resolution: float | None = None  # [m] from the world's map (markers only)
         self.create_subscription(OccupancyGrid, "map",
                                  lambda m: setattr(self, "_resolution", m.info.resolution), LATCHED)
@@ -104,8 +109,10 @@ class StationNode(Node):
         out.regions = self.station.vector(msg.tick).tobytes()
         self.last = out
         self.pub.publish(out)
-        if msg.tick != self._front_tick:  # a re-sent tick changes nothing
-            self._front_tick = msg.tick
+        now = time.monotonic()
+        if msg.tick != self._front_tick and (  # a re-sent tick changes nothing
+                msg.tick == 0 or self._front_tick < 0 or now - self._front_sent >= FRONT_PERIOD):
+            self._front_tick, self._front_sent = msg.tick, now
             self.pub_front.publish(convert.front_marker(msg.header, 1.0 if self._resolution is None
                                                         else self._resolution, self.arrival,
                                                         msg.tick, self.station.forecast))

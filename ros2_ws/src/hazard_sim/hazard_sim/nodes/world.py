@@ -17,7 +17,7 @@ topic              type                        QoS      what
 ``pose``           geometry_msgs/PoseStamped   stream   ground-truth cell centre [m] in ``map``
 ``outcome``        hazard_msgs/EpisodeOutcome  latched  RUNNING (waiting / running), then the end
 ``cmd_move``       hazard_msgs/MoveCommand     in       the controller's moves
-``markers``        visualization_msgs/MarkerArray latched robot (sphere), start, safe zone (RViz)
+``markers``        visualization_msgs/MarkerArray latched robot (sphere), start, safe zone (RViz; <= 20 Hz)
 ``reset``          hazard_msgs/srv/ResetEpisode service new seed / map / pair / flood, atomically
 ``/clock``         rosgraph_msgs/Clock         stream   optional (``publish_clock``): the sim clock
 =================  ==========================  =======  =========================================
@@ -92,6 +92,7 @@ SCENARIO_NAMES = [n for n in PARAMETERS if n in Scenario.__dataclass_fields__]
 NEXT_EPISODE = set(SCENARIO_NAMES) | {"seed", "pair_index"}
 REPUBLISH = {"frame_id", "resolution"}
 TRAIL_PERIOD = 0.1  # [s] the trail (nav_msgs/Path) is re-published at most this often
+MARKERS_PERIOD = 0.05  # [s] the markers (robot, start, safe zone) are published at most this often
 WARN_EVERY = 2.0  # [s] throttle of repeated warnings (rogue publishers, stale commands)
 
 
@@ -127,6 +128,7 @@ class WorldNode(Node):
         self._ended_at: float | None = None
         self._sim_ns = 0  # [ns] the sim clock (see the module docstring): never decreases
         self._episode_start = Time()
+        self._fixed_markers: tuple | None = None  # (what they were built for, start and safe zone)
         self._sent = False  # something was published since the last heartbeat
         self._sent_at = -1e9  # [s, monotonic] the last publish_tick
         self._bound: bytes | None = None  # endpoint gid of the controller's cmd_move publisher
@@ -139,6 +141,7 @@ class WorldNode(Node):
         self._trail = Path()
         self._trail_cells: list[tuple[int, int]] = []
         self._trail_sent = 0.0
+        self._markers_sent = -1e9  # [s, monotonic]
 
         self.pub_map = self.create_publisher(OccupancyGrid, "map", LATCHED)
         self.pub_safe = self.create_publisher(OccupancyGrid, "safe_zone", LATCHED)
@@ -301,6 +304,7 @@ class WorldNode(Node):
             self._trail.poses = [convert.cell_pose(c, w.map.height, header, res)
                                  for c in self._trail_cells]
             self._trail_sent = 0.0
+            self._markers_sent = -1e9
             self.publish_tick()
 
     def _header(self) -> Header:
@@ -337,13 +341,20 @@ class WorldNode(Node):
                                            west=int(s[3]), max_range=w.sensors.sonar_range))
         pose = convert.cell_pose(w.agent, w.map.height, header, res)
         self.pub_pose.publish(pose)
-        if not resend:
+        now = time.monotonic()
+        if not resend and (w.tick == 0 or w.done or now - self._markers_sent >= MARKERS_PERIOD):
+            # at most 20 times a second (and at the episode's start and end): a 256x256 map's
+            # safe zone is thousands of cubes, whose serialization was most of a lockstep tick
+            self._markers_sent = now
+            fm, key = self._fixed_markers, (res, w.map.height, self._start)
+            if fm is None or fm[0] is not w.map or fm[1] != key:  # the map object: kept here
+                fm = self._fixed_markers = (w.map, key, convert.fixed_markers(
+                    header, res, w.map.height, self._start, w.map.safe))
             self.pub_markers.publish(convert.world_markers(header, res, w.map.height, w.agent,
-                                                           self._start, w.map.safe))
+                                                           self._start, w.map.safe, fm[2]))
         if len(self._trail_cells) <= w.tick:  # one pose per tick (a heartbeat re-sends a tick)
             self._trail_cells.append(w.agent)
             self._trail.poses.append(pose)
-        now = time.monotonic()
         if not resend and (w.tick == 0 or w.done or now - self._trail_sent >= TRAIL_PERIOD):
             # the whole path each time: at most 10 times a second, so a fast lockstep graph
             # does not serialize a growing path on every tick (and at the episode's start/end)

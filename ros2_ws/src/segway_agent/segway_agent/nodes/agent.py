@@ -236,6 +236,7 @@ class AgentNode(Node):
             self.latest[name] = msg
             if name in ("map", "safe_zone"):
                 self.latest.pop(name + "_array", None)
+                self.latest.pop(name + "_mask", None)
             self._maybe_act()
         return cb
 
@@ -372,6 +373,16 @@ class AgentNode(Node):
             self.latest[key] = convert.grid_array(self.latest[name])
         return self.latest[key]
 
+    def _mask(self, name) -> np.ndarray:
+        """Per latched message, once: ``map`` as cell codes without the water (OBSTACLE, else
+        0), ``safe_zone`` as a bool mask (a 256x256 map's were rebuilt every tick)."""
+        key = name + "_mask"
+        if key not in self.latest:
+            marked = self._array(name) > convert.OCCUPIED
+            self.latest[key] = (np.where(marked, OBSTACLE, 0).astype(np.uint8) if name == "map"
+                                else marked)
+        return self.latest[key]
+
     def _observation_mismatch(self) -> str | None:
         """What in the messages differs from the Q-table's observation, or None."""
         obs = self.table_meta.get("observation", {})
@@ -414,9 +425,8 @@ class AgentNode(Node):
         if phase == Phase.ACTION:
             if not self._same_tick("pose", "flood") or "map" not in self.latest or "safe_zone" not in self.latest:
                 return
-            obst = self._array("map") > convert.OCCUPIED
-            safe = self._array("safe_zone") > convert.OCCUPIED
-            codes = np.where(obst, OBSTACLE, 0).astype(np.uint8)
+            codes = self._mask("map").copy()
+            safe = self._mask("safe_zone")  # one array per message: the planner's zone cache holds
             codes[convert.grid_mask(self.latest["flood"])] = HAZARD
             res = self.latest["map"].info.resolution
             cell = convert.pose_cell(self.latest["pose"], codes.shape[0], res)

@@ -106,16 +106,30 @@ def marker(ns: str, kind: int, header, resolution: float, cells, height: int,
     return m
 
 
-def world_markers(header, resolution: float, height: int, robot, start, safe: np.ndarray) -> MarkerArray:
-    """The robot (sphere), its start cell (flat cylinder) and the safe zone (cubes)."""
+def world_markers(header, resolution: float, height: int, robot, start, safe: np.ndarray,
+                  fixed: tuple | None = None) -> MarkerArray:
+    """The robot (sphere), its start cell (flat cylinder) and the safe zone (cubes).
+    ``fixed``: :func:`fixed_markers` of the same start, safe zone, resolution and height, built
+    once (a 256x256 map's safe zone is thousands of cubes: building them every tick was most of
+    the world node's tick); their headers are set to ``header`` here."""
+    start_m, safe_m = fixed if fixed is not None else fixed_markers(header, resolution, height,
+                                                                    start, safe)
+    start_m.header = safe_m.header = header
+    return MarkerArray(markers=[
+        marker("robot", Marker.SPHERE, header, resolution, [robot], height, 0.7),
+        start_m, safe_m])
+
+
+def fixed_markers(header, resolution: float, height: int, start, safe: np.ndarray) -> tuple:
+    """The markers of :func:`world_markers` that do not move within an episode: the start cell
+    and the safe zone."""
     ys, xs = np.nonzero(safe)
     start_m = marker("start", Marker.CYLINDER, header, resolution, [start], height, 0.8)
     start_m.scale.z = 0.05 * resolution
     start_m.pose.position.z = 0.025 * resolution
-    return MarkerArray(markers=[
-        marker("robot", Marker.SPHERE, header, resolution, [robot], height, 0.7),
-        start_m,
-        marker("safe_zone", Marker.CUBE_LIST, header, resolution, zip(xs.tolist(), ys.tolist()), height)])
+    safe_m = marker("safe_zone", Marker.CUBE_LIST, header, resolution,
+                    zip(xs.tolist(), ys.tolist()), height)
+    return start_m, safe_m
 
 
 def front_marker(header, resolution: float, arrival: np.ndarray, tick: int, horizon: int) -> MarkerArray:
