@@ -36,6 +36,7 @@ import re
 import zipfile
 import zlib
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -64,25 +65,45 @@ class QTableError(ValueError):
 
 
 def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: dict | None = None,
-                 training: dict | None = None, tables=None, compress: bool = True) -> Path:
+                 training: dict | None = None, tables=None, compress: bool = True,
+                 members: "Members | None" = None) -> Path:
     """Write ``learner`` to ``path`` atomically (a reader never sees half a file).
 
     ``tables``: the compiled kernel's :class:`~segway_agent.kernel.KernelTables` holding the
     learner's tables (its counters and RNG state are the learner's); the file is the same as
     for the learner with those tables as dicts. Ctrl-C and SIGTERM wait until it is written.
     ``compress=False``: the zip members are stored, not deflated (5x the size, a tenth of the
-    time: training's checkpoints); readers do not care."""
+    time: training's checkpoints); readers do not care. ``members``: :func:`table_members` of
+    this learner (and ``tables``), made once for several files of the same tables (``train``'s
+    last checkpoint and ``qtable.npz``: sorting and gathering a 128x128 run's 100,000 states
+    took a third of a second per file)."""
     with signals_deferred():
-        return _save(learner, path, observation, training, tables, compress)
+        return _save(learner, path, observation, training, tables, compress, members)
 
 
-def _save(learner, path, observation, training, tables, compress: bool = True) -> Path:
+class Members(NamedTuple):
+    """A learner's tables as the file's arrays (everything but ``meta``)."""
+
+    key_kind: str
+    n_states: int
+    arrays: dict
+
+
+def table_members(learner: TabularLearner, tables=None) -> Members:
+    """The arrays :func:`save_learner` writes for ``learner`` (its tables, or the kernel's
+    ``tables``); read only."""
     arrays: dict[str, np.ndarray] = {}
     if tables is not None:
-        key_kind = "bytes"
-        n_states = _kernel_arrays(tables, learner, arrays)
-    else:
-        key_kind, n_states = _dict_arrays(learner, arrays)
+        return Members("bytes", _kernel_arrays(tables, learner, arrays), arrays)
+    key_kind, n_states = _dict_arrays(learner, arrays)
+    return Members(key_kind, n_states, arrays)
+
+
+def _save(learner, path, observation, training, tables, compress: bool = True,
+          members: Members | None = None) -> Path:
+    key_kind, n_states, arrays = members if members is not None else \
+        table_members(learner, tables)
+    arrays = dict(arrays)
     meta = {
         "format": FORMAT, "version": VERSION, "learner": learner.kind,
         "n_actions": learner.n_actions, "key_kind": key_kind, "n_states": n_states,

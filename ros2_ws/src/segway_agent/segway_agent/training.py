@@ -44,7 +44,7 @@ from hazard_sim.sensors import SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
 from .learners import LEARNERS, EpsilonSchedule, LearnerConfig, TabularLearner, make_learner
-from .qtable import load_learner, observation_meta, save_learner
+from .qtable import load_learner, observation_meta, save_learner, table_members
 from .schemas import checkpoint_record, load_run_config
 
 # the hyperparameters the benchmark uses (tuned on 32x32 sparse A and E, see the README)
@@ -281,6 +281,18 @@ CHECKPOINT_SECONDS = 30.0  # train's default: a checkpoint at most this often [s
 _clock = time.monotonic     # the wall clock of the checkpoints (a test replaces it)
 
 
+def _final_files(learner: TabularLearner, out: Path, obs_meta: dict, training: dict, tables,
+                 summary: dict | None, cfg_dict: dict) -> None:
+    """The last checkpoint (stored) and, for a finished run (``summary``), ``qtable.npz``
+    (deflated): the tables' arrays made once for both."""
+    members = table_members(learner, tables)
+    save_learner(learner, out / "checkpoint.npz", obs_meta, training, tables=tables,
+                 compress=False, members=members)
+    if summary is not None:
+        save_learner(learner, out / "qtable.npz", obs_meta, {"config": cfg_dict, "summary": summary},
+                     tables=tables, members=members)
+
+
 class _Write(threading.Thread):
     """One final file written beside the caller's work (zlib releases the GIL, so compressing
     a Q-table archive overlaps the evaluation that follows); :meth:`join` re-raises its error."""
@@ -406,8 +418,9 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
         from .kernel import TrainSession
         session = TrainSession(learner, [w for _, w in worlds], [bm.pairs for bm, _ in worlds])
 
-    def checkpoint(it: int, final: bool = False) -> _Write | None:
-        """Write the checkpoint of iteration ``it`` (``final``: in a thread, returned)."""
+    def checkpoint(it: int, final: dict | None = None) -> _Write | None:
+        """Write the checkpoint of iteration ``it``. ``final``: in a thread (returned), and then
+        (a dict: the finished run's summary) ``qtable.npz`` too, from the same arrays."""
         if out is None:
             return None
         training = {"iteration": it, "successes": "".join("1" if s else "0" for s in successes),
@@ -420,9 +433,9 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
         _write_curve(_curve(successes, cfg, eps_by_epoch, states_by_epoch), out / "curve.csv")
         # stored, not deflated: a checkpoint is for resuming, and deflating a 128x128 run's
         # tables (34 MB) took longer than the run's last thousand iterations
-        if final:
-            job = _Write(save_learner, _frozen(learner), out / "checkpoint.npz", obs_meta,
-                         training, tables=tables, compress=False)
+        if final is not None:
+            job = _Write(_final_files, _frozen(learner), out, obs_meta, training, tables,
+                         final.get("summary"), cfg_dict)
             job.start()
             return job
         save_learner(learner, out / "checkpoint.npz", obs_meta, training, tables=tables,
@@ -501,17 +514,15 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
     result = TrainResult(learner, cfg, successes, curve, out, states)
     if out is not None:  # the two archives compress in threads, beside the plot (and the caller)
         try:
-            result.writes.append(checkpoint(len(successes) // len(cfg.maps), final=True))
+            summary = None
             if done:
                 summary = {"episodes": len(successes), "successes": int(sum(successes)),
                            "final_epoch_success": curve[-1]["success_rate"] if curve else None,
                            "states": states, "updates": learner.updates,
                            "epsilon": learner.epsilon}
-                job = _Write(save_learner, _frozen(learner), out / "qtable.npz", obs_meta,
-                             {"config": cfg_dict, "summary": summary},
-                             tables=session.tables if session is not None else None)
-                job.start()
-                result.writes.append(job)
+            result.writes.append(checkpoint(len(successes) // len(cfg.maps),
+                                            final={"summary": summary}))
+            if done:
                 atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
                 if curve:
                     plot_curve(curve, out / "curve.png",
