@@ -1,0 +1,20 @@
+"""The benchmark scripts run (they print figures; nothing here checks a speed)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def test_city_scale_runs_and_checks_the_three_astar_modes_agree():
+    """city_scale.py had stopped running (it called Scenario methods that moved to
+    hazard_sim.build); its A* rows assert that the compiled episodes, the compiled planner in
+    the Python loop and the Python reference give the same outcomes."""
+    r = subprocess.run([sys.executable, str(BENCH / "city_scale.py"), "--sizes", "16",
+                        "--astar-only", "--astar-pairs", "3", "--minigrid-steps", "50"],
+                       capture_output=True, text=True, timeout=600, cwd=BENCH)
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    for name in ("a*", "a*-now"):
+        assert f"[16] evaluate {name}, flood A, 6 episodes" in r.stdout, r.stdout
+    assert r.stdout.count("in every mode (same outcomes)") == 2, r.stdout
