@@ -12,7 +12,7 @@ Per map size (sparse benchmark maps, the scenario's defaults otherwise), printed
 * ``eval``: the trained greedy policy on the kernel (episodes/s) and the A* baselines ``a*``
   (forecast) and ``a*-now`` (replanning) on ``--astar-pairs`` pairs of 2 maps under flood
   ``--astar-flood`` (per-map caches warm): steps/s and success rate with whole episodes
-  compiled (:mod:`segway_agent.astar_episodes`, what ``evaluate`` runs), with the compiled
+  compiled (:mod:`segway_agent.baseline_episodes`, what ``evaluate`` runs), with the compiled
   planner in the Python episode loop, and, up to ``--reference-up-to``, with the Python
   reference planner and loop (``HAZARD_KERNEL=0``, the code before issue 17), checking the
   outcomes are equal (``--repeats``: the median of that many interleaved runs);
@@ -113,7 +113,7 @@ ASTAR_MODES = {"episodes": "compiled episodes", "planner": "compiled planner, Py
 def astar_run(name: str, sc: Scenario, pairs: int, mode: str):
     """(steps/s, success rate, outcomes) of an A* baseline on 2 maps (the worlds' per-map
     caches warm: the maps' set-up is not the planner's). ``mode``: ``episodes`` (whole episodes
-    compiled, :mod:`segway_agent.astar_episodes`: what ``evaluate`` runs), ``planner`` (the
+    compiled, :mod:`segway_agent.baseline_episodes`: what ``evaluate`` runs), ``planner`` (the
     compiled planner in the Python episode loop, ``kernel=False``) or ``reference`` (the Python
     planner and loop, ``HAZARD_KERNEL=0``: the code before issue 17)."""
     evaluate(lambda: make_policy(name), sc, maps=(0, 1), pairs=1)

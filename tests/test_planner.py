@@ -265,7 +265,7 @@ def test_plan_refuses_bad_shapes_and_goals():
         plan(m.codes(), (5, 1), m.safe, arrival=np.zeros((3, 3), np.int32))
 
 
-# --- whole A* episodes compiled (segway_agent.astar_episodes) against the Python loop ---------
+# --- whole A* episodes compiled (segway_agent.baseline_episodes) against the Python loop ---------
 def _astar_runs(make, scenario, kernel, maps=(0, 1, 2), pairs=20):
     import json
     from segway_agent.evaluation import evaluate
@@ -290,7 +290,7 @@ ASTAR_CASES = [dict(forecast=True), dict(forecast=False), dict(forecast=True, ta
 @pytest.mark.parametrize("speed", [0.0, 3.0])  # 3: fast water, no dry path: best-effort moves
 def test_compiled_astar_episodes_equal_the_python_loop(flood, speed):
     from hazard_sim.scenario import Scenario
-    from segway_agent import astar_episodes
+    from segway_agent import baseline_episodes as astar_episodes
     from hazard_sim import build
     sc = Scenario(size=32, density="dense", flood_type=flood, flood_speed=speed)
     world = HazardWorld(benchmark_map(32, "dense", 0).map, build.flood_config(sc))
@@ -309,7 +309,7 @@ def test_compiled_astar_episodes_gate():
     """The no-forecast margin (a dilated hazard), HAZARD_KERNEL=0 and kernel=False keep the
     Python loop; its results are the reference's either way."""
     from hazard_sim.scenario import Scenario
-    from segway_agent import astar_episodes
+    from segway_agent import baseline_episodes as astar_episodes
     world = HazardWorld(benchmark_map(32, "sparse", 0).map, FloodConfig("A"))
     assert not astar_episodes.applies(AStarPolicy(forecast=False, margin=1), world)
     assert astar_episodes.applies(AStarPolicy(forecast=False), world)
@@ -349,3 +349,31 @@ def test_zone_cache_is_not_fooled_by_a_reused_array_id():
         b = np.zeros((6, 6), bool)
     b[5, 5] = True
     assert pol._zone(b)[5, 5] == 0 and pol._zone(b)[0, 0] == 5
+
+
+@pytest.mark.parametrize("flood", list("ABCDE"))
+def test_compiled_random_episodes_equal_the_python_loop(flood):
+    """The random baseline compiled (segway_agent.baseline_episodes): the same outcomes, ticks
+    and RNG state as RandomPolicy in the Python loop."""
+    from hazard_sim.scenario import Scenario
+    from segway_agent import baseline_episodes
+    from segway_agent.policies import RandomPolicy
+    sc = Scenario(size=32, flood_type=flood)
+    assert baseline_episodes.applies(RandomPolicy(0), HazardWorld(benchmark_map(32, "sparse", 0).map,
+                                                                  FloodConfig(flood)))
+    fast = _astar_runs_random(sc, None)
+    assert fast == _astar_runs_random(sc, False)
+
+
+def _astar_runs_random(sc, kernel):
+    import json
+    from segway_agent.evaluation import evaluate
+    from segway_agent.policies import RandomPolicy
+    pols = []
+
+    def made():
+        pols.append(RandomPolicy(3))
+        return pols[-1]
+
+    ev = evaluate(made, sc, maps=(0, 1), pairs=15, kernel=kernel)
+    return json.dumps([ev.to_dict(), ev.steps, [p.rng.bit_generator.state["state"] for p in pols]])

@@ -25,7 +25,7 @@ from hazard_sim.generator import FILE_ENTROPY, BenchmarkMap, benchmark_map
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import HazardWorld, Status
 
-from . import astar_episodes
+from . import baseline_episodes
 from .policies import LearnedPolicy, Policy
 
 
@@ -153,9 +153,9 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
     ``maps`` (benchmark indices of the scenario's size and density, or map files'
     :class:`BenchmarkMap` s, see :func:`cases_of`), under its flood, sensors, rewards and
     step limit. A greedy :class:`LearnedPolicy` plays on the compiled kernel (``kernel``: as
-    for :func:`~segway_agent.training.train`), an :class:`~.policies.AStarPolicy` on
-    :mod:`.astar_episodes` (unless ``kernel`` is False or the planner is not compiled), with
-    the same results."""
+    for :func:`~segway_agent.training.train`), an :class:`~.policies.AStarPolicy` or the
+    :class:`~.policies.RandomPolicy` on :mod:`.baseline_episodes` (unless ``kernel`` is
+    False, or for A* the planner is not compiled), with the same results."""
     fc = build.flood_config(scenario)
     sensors, rewards = build.sensor_config(scenario), build.reward_config(scenario)
     max_steps = scenario.steps_limit
@@ -182,9 +182,9 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=range(10), pai
                     ok += 1
                     ticks.append(t)
             continue
-        if kernel is not False and astar_episodes.applies(policy, world):
+        if kernel is not False and baseline_episodes.applies(policy, world):
             js = range(min(pairs, len(pp)))
-            status, tk = astar_episodes.astar_episodes(
+            status, tk = baseline_episodes.episodes(
                 policy, world, [pp[j] for j in js],
                 [episode_rng_of(bm, seed, fc.kind, j, split) for j in js])
             for st, t in zip(status.tolist(), tk.tolist()):

@@ -115,21 +115,25 @@ def run_task(task: dict) -> dict:
         row["seed"] = cfg.seed
         run_dir = Path(task["runs"]) / f"{task_name(task)}-{task_signature(task)[:8]}"
         # checkpoint by the clock: a kernel run takes seconds, a Python one minutes
+        # wait=False: the run's last checkpoint and qtable.npz compress beside the evaluation
         res = train(cfg, run_dir, checkpoint_every=0, checkpoint_seconds=CHECKPOINT_SECONDS,
-                    progress=False, kernel=task.get("kernel"))
-        t_train = time.perf_counter() - t0
-        curve = res.curve
-        row["states"] = res.n_states
-        row["final_epoch_success"] = res.final_epoch_success
-        memories = [0] + ([task["memory"]] if task.get("memory") else [])
-        for mem in memories:
-            t1 = time.perf_counter()
-            ev = evaluate(lambda: LearnedPolicy(res.learner, memory=mem), cfg.scenario,
-                          maps=maps, pairs=task["pairs"], seed=eval_seed, split=split,
-                          kernel=task.get("kernel"))
-            r = dict(row, **ev.to_dict(), method=method + ("+mem" if mem else ""), memory=mem)
-            r["seconds"] = t_train + time.perf_counter() - t1
-            rows.append(r)
+                    progress=False, kernel=task.get("kernel"), wait=False)
+        try:
+            t_train = time.perf_counter() - t0
+            curve = res.curve
+            row["states"] = res.n_states
+            row["final_epoch_success"] = res.final_epoch_success
+            memories = [0] + ([task["memory"]] if task.get("memory") else [])
+            for mem in memories:
+                t1 = time.perf_counter()
+                ev = evaluate(lambda: LearnedPolicy(res.learner, memory=mem), cfg.scenario,
+                              maps=maps, pairs=task["pairs"], seed=eval_seed, split=split,
+                              kernel=task.get("kernel"))
+                r = dict(row, **ev.to_dict(), method=method + ("+mem" if mem else ""), memory=mem)
+                r["seconds"] = t_train + time.perf_counter() - t1
+                rows.append(r)
+        finally:
+            res.wait_for_writes()  # the task is done when its files are
     else:
         ev = evaluate(lambda: make_policy(method, seed=eval_seed), cfg.scenario, maps=maps,
                       pairs=task["pairs"], seed=eval_seed, split=split)

@@ -1,4 +1,5 @@
-"""The A* baselines' evaluation episodes compiled: :class:`~.policies.AStarPolicy` in numba.
+"""The baselines' evaluation episodes compiled: :class:`~.policies.AStarPolicy` and
+:class:`~.policies.RandomPolicy` in numba.
 
 A fast path, not a second definition (as :mod:`.kernel` is for the learned policies). The
 policy (:meth:`~.policies.AStarPolicy.act_full`), the planner (:func:`.planner.plan_reference`,
@@ -19,6 +20,10 @@ compares whole episodes, outcomes, ticks, replans and fallbacks on every flood t
 without the forecast, both targets). The gate (:func:`applies`): numba, ``HAZARD_KERNEL`` not 0,
 the world's settings in the kernel's gate, NumPy's draws reproduced, and a margin only with the
 forecast (the no-forecast margin dilates the hazard: the Python loop runs it).
+
+The random baseline (:func:`random_episodes`) is the same engine step with one
+``rng.integers(8)`` per step from the policy's ``Generator``; its episodes run to the step
+limit or the water, and were the slowest of the baselines in the Python loop.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ import numpy as np
 from hazard_sim.core import RUNNING
 from hazard_sim.floods import NEVER
 from hazard_sim.grid import HAZARD, OBSTACLE
+
+from hazard_sim.world import N_ACTIONS
 
 from . import kernel as K
 from .planner import _DX, _DY, DIAGONAL_COST, _sift_down, _sift_up, compiled
@@ -255,13 +262,64 @@ def _episodes(cw, fields, field_of, starts, goals, safe, zone, forecast, use_goa
         out_ticks[ep] = st[3]
 
 
+@njit(cache=True)
+def _random_episodes(cw, fields, field_of, starts, rng, n_actions, out_status, out_ticks):
+    """:class:`~.policies.RandomPolicy`'s episodes: one ``rng.integers(n_actions)`` a step."""
+    pad, W = cw.pad, cw.W
+    sta_p, allo, saf, zon_p = cw.static[0], cw.allowed[0], cw.safe[0], cw.zone[0]
+    st = np.zeros(6, np.int64)
+    for ep in range(starts.shape[0]):
+        field = fields[field_of[ep]]
+        x, y = starts[ep, 0], starts[ep, 1]
+        st[0] = (y + pad) * W + x + pad
+        st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
+        while st[4] == RUNNING:
+            K._step(cw, sta_p, allo, saf, field, zon_p, st, rng.integers(0, n_actions))
+        out_status[ep] = st[4]
+        out_ticks[ep] = st[3]
+
+
 def applies(policy, world) -> bool:
     """Whether ``policy``'s episodes on ``world`` run compiled (see the module docstring)."""
-    from .policies import AStarPolicy
-    return (type(policy) is AStarPolicy and compiled() and K.numba is not None
-            and not K.disabled_by_env()
-            and K._within(K.WORLD_SETTINGS, K.world_settings(world))
-            and (policy.forecast or policy.margin == 0) and K.draws_match())
+    from .policies import AStarPolicy, RandomPolicy
+    if type(policy) is AStarPolicy:
+        if not (compiled() and (policy.forecast or policy.margin == 0)):
+            return False
+    elif type(policy) is not RandomPolicy:
+        return False
+    return (K.numba is not None and not K.disabled_by_env()
+            and K._within(K.WORLD_SETTINGS, K.world_settings(world)) and K.draws_match())
+
+
+def episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
+    """``policy``'s episodes on ``world`` (an A* or the random policy, :func:`applies`), as
+    :func:`astar_episodes` plays them."""
+    from .policies import RandomPolicy
+    if type(policy) is RandomPolicy:
+        return random_episodes(policy, world, pairs, rngs)
+    return astar_episodes(policy, world, pairs, rngs)
+
+
+def _fields(wa, world, rngs, n):
+    """The episodes' padded arrival fields and which one each episode reads."""
+    if world.flood.kind == "E":  # a field per episode, from the world's own draws
+        fields = np.stack([wa._padded(world.flood_field(r)) for r in rngs]) if n else \
+            np.zeros((0, wa.fields.shape[1]), np.int32)
+        return np.ascontiguousarray(fields), np.arange(n, dtype=np.int64)
+    return wa.fields[:1], np.zeros(n, np.int64)  # A-D: the map's one field
+
+
+def random_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
+    """:class:`~.policies.RandomPolicy`'s episodes (its ``rng`` advances as in the loop)."""
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 4)
+    n = len(pairs)
+    wa = K.WorldArrays([world])
+    fields, field_of = _fields(wa, world, rngs, n)
+    status = np.zeros(n, np.int64)
+    ticks = np.zeros(n, np.int64)
+    _random_episodes(wa.cell, fields, field_of, np.ascontiguousarray(pairs[:, :2]), policy.rng,
+                     N_ACTIONS, status, ticks)
+    return status, ticks
 
 
 def astar_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
@@ -273,20 +331,14 @@ def astar_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
     pairs = np.asarray(pairs, np.int64).reshape(-1, 4)
     n = len(pairs)
     wa = K.WorldArrays([world])
-    if world.flood.kind == "E":  # a field per episode, from the world's own draws
-        fields = np.stack([wa._padded(world.flood_field(r)) for r in rngs]) if n else \
-            np.zeros((0, wa.fields.shape[1]), np.int32)
-        field_of = np.arange(n, dtype=np.int64)
-    else:  # A-D: the map's one field
-        fields = wa.fields[:1]
-        field_of = np.zeros(n, np.int64)
+    fields, field_of = _fields(wa, world, rngs, n)
     status = np.zeros(n, np.int64)
     ticks = np.zeros(n, np.int64)
     counts = np.zeros(2, np.int64)
     policy.reset(world)
     safe = np.ascontiguousarray(world.map.safe)
     zone = np.ascontiguousarray(policy._zone(world.map.safe), np.float64)
-    _episodes(wa.cell, np.ascontiguousarray(fields), field_of,
+    _episodes(wa.cell, fields, field_of,
               np.ascontiguousarray(pairs[:, :2]), np.ascontiguousarray(pairs[:, 2:]), safe, zone,
               bool(policy.forecast), policy.target == "goal", int(policy.margin), policy.rng,
               status, ticks, counts)
