@@ -356,7 +356,7 @@ def test_markers_show_robot_start_safe_zone_and_forecast_front(ctx):
     g = Graph(ctx, probe, station, AgentNode(context=ctx), world)
     try:
         assert g.spin(lambda: world.world.tick >= 5 and got["forecast_front"], timeout=30)
-        # markers go out at most 20 times a second: the pose sent with the last of them
+        # markers go out at most 11 times a second: the pose sent with the last of them
         assert g.spin(lambda: got["markers"] and _stamp(got["markers"][-1].markers[0]) in
                       {_stamp(p) for p in got["pose"]}, timeout=10)
     finally:

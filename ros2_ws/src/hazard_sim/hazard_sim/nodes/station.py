@@ -6,9 +6,9 @@ partition, FLOODED now, FORECAST within ``forecast`` ticks, or CLEAR. It publish
 tick (so a lockstep graph stays deterministic) and re-broadcasts the latest vector at ``rate``
 Hz, its own rate. This is the only global information the robot keeps when its sensors fail.
 For RViz it also publishes ``forecast_front`` (visualization_msgs/MarkerArray, latched): the
-cells the water reaches within the forecast horizon, at a new tick at most 20 times a second
-(and at tick 0): hundreds of cubes a tick on a 256x256 map cost more than the rest of the
-station's tick in a fast lockstep graph.
+cells the water reaches within the forecast horizon, at a new tick at most 11 times a second
+(every tick of a world at 10 Hz; and at tick 0): hundreds of cubes a tick on a 256x256 map
+cost more than the rest of the station's tick in a fast lockstep graph.
 An episode is named by the world's ``(run_id, episode)``, so a restarted world is a new one.
 ``regions``, ``forecast`` and ``rate`` take effect at once (``ros2 param set``).
 """
@@ -31,7 +31,7 @@ from .common.qos import LATCHED, STREAM
 from .common.runner import spin_node
 
 PARAMETERS = {s.name: s for s in STATION}
-FRONT_PERIOD = 0.05  # [s] forecast_front is published at most this often (RViz only)
+FRONT_PERIOD = 0.09  # [s] forecast_front at most this often (RViz only; every tick up to 11 Hz)
 
 
 class StationNode(Node):

@@ -17,7 +17,7 @@ topic              type                        QoS      what
 ``pose``           geometry_msgs/PoseStamped   stream   ground-truth cell centre [m] in ``map``
 ``outcome``        hazard_msgs/EpisodeOutcome  latched  RUNNING (waiting / running), then the end
 ``cmd_move``       hazard_msgs/MoveCommand     in       the controller's moves
-``markers``        visualization_msgs/MarkerArray latched robot (sphere), start, safe zone (RViz; <= 20 Hz)
+``markers``        visualization_msgs/MarkerArray latched robot (sphere), start, safe zone (RViz; <= 11 Hz)
 ``reset``          hazard_msgs/srv/ResetEpisode service new seed / map / pair / flood, atomically
 ``/clock``         rosgraph_msgs/Clock         stream   optional (``publish_clock``): the sim clock
 =================  ==========================  =======  =========================================
@@ -92,7 +92,8 @@ SCENARIO_NAMES = [n for n in PARAMETERS if n in Scenario.__dataclass_fields__]
 NEXT_EPISODE = set(SCENARIO_NAMES) | {"seed", "pair_index"}
 REPUBLISH = {"frame_id", "resolution"}
 TRAIL_PERIOD = 0.1  # [s] the trail (nav_msgs/Path) is re-published at most this often
-MARKERS_PERIOD = 0.05  # [s] the markers (robot, start, safe zone) are published at most this often
+MARKERS_PERIOD = 0.09  # [s] the markers (robot, start, safe zone): at most this often (a world
+# ticking at 10 Hz or slower still sends them every tick)
 WARN_EVERY = 2.0  # [s] throttle of repeated warnings (rogue publishers, stale commands)
 
 
@@ -343,7 +344,7 @@ class WorldNode(Node):
         self.pub_pose.publish(pose)
         now = time.monotonic()
         if not resend and (w.tick == 0 or w.done or now - self._markers_sent >= MARKERS_PERIOD):
-            # at most 20 times a second (and at the episode's start and end): a 256x256 map's
+            # at most 11 times a second (and at the episode's start and end): a 256x256 map's
             # safe zone is thousands of cubes, whose serialization was most of a lockstep tick
             self._markers_sent = now
             fm, key = self._fixed_markers, (res, w.map.height, self._start)
