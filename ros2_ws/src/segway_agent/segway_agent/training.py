@@ -512,7 +512,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike | None = None, checkpoint
     if session is not None:
         session.sync(lazy=True)  # the dicts are built if and when something reads them
     result = TrainResult(learner, cfg, successes, curve, out, states)
-    if out is not None:  # the two archives compress in threads, beside the plot (and the caller)
+    if out is not None:  # the two archives are written in a thread, beside the plot (and the caller)
         try:
             summary = None
             if done:

@@ -129,7 +129,7 @@ class WorldNode(Node):
         self._ended_at: float | None = None
         self._sim_ns = 0  # [ns] the sim clock (see the module docstring): never decreases
         self._episode_start = Time()
-        self._fixed_markers: tuple | None = None  # (what they were built for, start and safe zone)
+        self._fixed_markers: tuple | None = None  # (map, (res, height, start), start and safe markers)
         self._sent = False  # something was published since the last heartbeat
         self._sent_at = -1e9  # [s, monotonic] the last publish_tick
         self._bound: bytes | None = None  # endpoint gid of the controller's cmd_move publisher
