@@ -44,8 +44,16 @@ njit = K.njit
 
 @njit(cache=True)
 def _hazard(sta, fld, tick, y, x):
-    """Whether cell ``(x, y)`` is hazard at ``tick`` (``HazardWorld.codes()`` == HAZARD)."""
+    """Whether cell ``(x, y)`` is hazard at ``tick`` (``HazardWorld.codes()`` == HAZARD: the
+    world marks every cell whose arrival has come, over its static code)."""
     return sta[y, x] == HAZARD or fld[y, x] <= tick
+
+
+@njit(cache=True)
+def _obstacle(sta, fld, tick, y, x):
+    """Whether ``HazardWorld.codes()`` says OBSTACLE at ``(x, y)`` at ``tick`` (obstacles never
+    flood in the engine's fields, but the codes are what the policy reads)."""
+    return sta[y, x] == OBSTACLE and fld[y, x] > tick
 
 
 @njit(cache=True)
@@ -87,9 +95,10 @@ def _search(sta, fld, tick, safe, use_goal, gx, gy, zone, forecast, margin, sx, 
             dy = _DY[a]
             nx = x + dx
             ny = y + dy
-            if nx < 0 or nx >= w or ny < 0 or ny >= h or sta[ny, nx] == OBSTACLE:
+            if nx < 0 or nx >= w or ny < 0 or ny >= h or _obstacle(sta, fld, tick, ny, nx):
                 continue
-            if dx != 0 and dy != 0 and sta[y, nx] == OBSTACLE and sta[ny, x] == OBSTACLE:
+            if dx != 0 and dy != 0 and _obstacle(sta, fld, tick, y, nx) and \
+                    _obstacle(sta, fld, tick, ny, x):
                 continue  # no squeezing between two obstacles
             if _hazard(sta, fld, tick, ny, nx):
                 continue
@@ -146,9 +155,9 @@ def _towards(x, y, c, w):
 
 
 @njit(cache=True)
-def _shut(sta, cx, cy):
+def _shut(sta, fld, tick, cx, cy):
     h, w = sta.shape
-    return cx < 0 or cx >= w or cy < 0 or cy >= h or sta[cy, cx] == OBSTACLE
+    return cx < 0 or cx >= w or cy < 0 or cy >= h or _obstacle(sta, fld, tick, cy, cx)
 
 
 @njit(cache=True)
@@ -164,7 +173,8 @@ def _best_effort(sta, fld, tick, safe, zone, forecast, x, y, rng, cands):
         dy = _DY[a]
         nx = x + dx
         ny = y + dy
-        if _shut(sta, nx, ny) or (dx != 0 and dy != 0 and _shut(sta, nx, y) and _shut(sta, x, ny)):
+        if _shut(sta, fld, tick, nx, ny) or (dx != 0 and dy != 0 and _shut(sta, fld, tick, nx, y)
+                                              and _shut(sta, fld, tick, x, ny)):
             continue
         if _hazard(sta, fld, tick, ny, nx):  # codes != 0: only free cells
             continue
