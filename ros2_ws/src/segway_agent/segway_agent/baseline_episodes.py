@@ -173,9 +173,10 @@ def _best_effort(sta, fld, tick, safe, zone, forecast, x, y, rng, cands):
         dy = _DY[a]
         nx = x + dx
         ny = y + dy
-        if _shut(sta, fld, tick, nx, ny) or (dx != 0 and dy != 0 and _shut(sta, fld, tick, nx, y)
-                                              and _shut(sta, fld, tick, x, ny)):
+        if _shut(sta, fld, tick, nx, ny):
             continue
+        if dx != 0 and dy != 0 and _shut(sta, fld, tick, nx, y) and _shut(sta, fld, tick, x, ny):
+            continue  # no squeezing between two obstacles
         if _hazard(sta, fld, tick, ny, nx):  # codes != 0: only free cells
             continue
         if forecast:
