@@ -221,3 +221,31 @@ def test_more_malformed_files(tmp_path):
         zf.writestr("meta", b"{}")
     with pytest.raises(QTableError, match="'meta' is not a NumPy array"):
         load_learner(tmp_path / "zip.npz")
+
+
+@pytest.mark.parametrize("backoff", ["none", "near"])  # one key length; two (key_data)
+def test_kernel_tables_members_compiled_and_numpy_agree(monkeypatch, backoff):
+    """qtable._kernel_arrays gathers the file's members in numba (kernel.file_rows /
+    file_keys); without numba, NumPy: the same arrays, and the same as the dicts'."""
+    from dataclasses import replace
+    from hazard_sim.scenario import Scenario
+    from segway_agent import kernel, qtable
+    from segway_agent.training import DEFAULT_LEARNER, TrainConfig, train
+    cfg = TrainConfig(scenario=Scenario(size=16, flood_type="E"), maps=(0, 1), iterations=20,
+                      epoch=10, learner_config=replace(DEFAULT_LEARNER, backoff=backoff))
+    lr = train(cfg, progress=False, kernel=True).learner
+    kt = lr._kernel_tables[1]
+    fast: dict = {}
+    qtable._kernel_arrays(kt, lr, fast)
+    monkeypatch.setattr(kernel, "numba", None)
+    slow: dict = {}
+    qtable._kernel_arrays(kt, lr, slow)
+    monkeypatch.undo()
+    ref: dict = {}
+    qtable._dict_arrays(lr, ref)  # the learner's dicts (built from the kernel tables)
+    for other in (slow, ref):
+        assert fast.keys() == other.keys()
+        for k in fast:
+            assert fast[k].dtype == other[k].dtype and fast[k].shape == other[k].shape, k
+            assert np.array_equal(fast[k], other[k]), k
+    assert ("keys" in fast) == (backoff == "none")

@@ -374,6 +374,37 @@ class KernelTables:
         learner.visits = [{} for _ in range(nt * learner.n_levels)]
 
 
+@njit(cache=True)
+def file_rows(rows, present, elev, order, lv, q_init, out_q, out_in):
+    """One table's members of the Q-table file (:func:`~segway_agent.qtable.save_learner`):
+    row ``i`` is entry ``order[i]``'s values where the entry is in the table (``present``) at
+    level ``lv``, else ``q_init``; ``out_in[i]`` says which. (NumPy's ``where`` over gathered
+    copies did this in three passes.)"""
+    A = out_q.shape[1]
+    for i in range(order.shape[0]):
+        e = order[i]
+        if present[e] and elev[e] == lv:
+            out_in[i] = True
+            for a in range(A):
+                out_q[i, a] = rows[e, a]
+        else:
+            out_in[i] = False
+            for a in range(A):
+                out_q[i, a] = q_init
+
+
+@njit(cache=True)
+def file_keys(ekeys, elen, order, out):
+    """The file's states: entry ``order[i]``'s key bytes (its first ``elen`` bytes), one after
+    the other into ``out``."""
+    k = 0
+    for i in range(order.shape[0]):
+        e = order[i]
+        for j in range(elen[e]):
+            out[k] = ekeys[e, j]
+            k += 1
+
+
 # --- the world, as records ----------------------------------------------------------------------
 class CellWorlds(NamedTuple):
     """One cell's worlds (same size, sensors and flood) for the kernel: their

@@ -133,18 +133,36 @@ def _kernel_arrays(kt, learner: TabularLearner, arrays: dict) -> int:
     words = kt.ekeys[:n].view(">u8")
     order = np.lexsort((elen,) + tuple(words[:, j] for j in range(words.shape[1] - 1, -1, -1)))
     lengths = elen[order]
+    from . import kernel
+    compiled = kernel.numba is not None  # one pass per member instead of NumPy's three
     if n == 0 or (lengths == lengths[0]).all():
-        arrays["keys"] = np.ascontiguousarray(kt.ekeys[:n][order, :int(lengths[0]) if n else 0])
+        if compiled and n:
+            keys = np.empty((n, int(lengths[0])), np.uint8)
+            kernel.file_keys(kt.ekeys, kt.elen, order, keys.reshape(-1))
+            arrays["keys"] = keys
+        else:
+            arrays["keys"] = np.ascontiguousarray(kt.ekeys[:n][order, :int(lengths[0]) if n else 0])
     else:
-        mask = np.arange(kt.key_width)[None, :] < elen[order][:, None]
-        arrays["key_data"] = kt.ekeys[:n][order][mask]
+        if compiled:
+            data = np.empty(int(lengths.sum()), np.uint8)
+            kernel.file_keys(kt.ekeys, kt.elen, order, data)
+            arrays["key_data"] = data
+        else:
+            mask = np.arange(kt.key_width)[None, :] < elen[order][:, None]
+            arrays["key_data"] = kt.ekeys[:n][order][mask]
         arrays["key_offsets"] = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     lev = elev[order]
     for lv in range(learner.n_levels):
         at = lev == lv
         for x in range(nt):
-            inx = kt.present[x, :n][order] & at
-            q = np.where(inx[:, None], kt.rows[x, :n][order], learner.config.q_init)
+            if compiled:
+                q = np.empty((n, A), np.float64)
+                inx = np.empty(n, np.bool_)
+                kernel.file_rows(kt.rows[x], kt.present[x], kt.elev, order, lv,
+                                 float(learner.config.q_init), q, inx)
+            else:
+                inx = kt.present[x, :n][order] & at
+                q = np.where(inx[:, None], kt.rows[x, :n][order], learner.config.q_init)
             arrays[f"q{lv * nt + x}"] = q.reshape(n, A)
             arrays[f"in{lv * nt + x}"] = inx
     return n
