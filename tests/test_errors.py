@@ -376,3 +376,32 @@ def test_a_ctrl_c_a_library_turns_into_another_error_still_stops_as_interrupted(
     finally:
         signal.signal(signal.SIGINT, outer)
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_a_ctrl_c_lost_in_a_ctypes_callback_still_stops_the_tool(capsys):
+    """A Ctrl-C whose KeyboardInterrupt is raised inside a ctypes callback (numba's compiler
+    calls back into Python) cannot propagate; it used to be dropped, so a compile that went on
+    succeeded and the tool ran to its end (exit 0, outputs written: a cold-cache `evaluate`
+    did). It is raised again once the callback returns."""
+    import ctypes
+    import time
+    from hazard_sim.clierrors import run
+
+    callback = ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signal.SIGINT))
+    after = []
+
+    def body():
+        callback()  # the handler raises in the callback; ctypes can only report it
+        for _ in range(1000):  # a second of work after it: the interrupt lands in it
+            after.append(1)
+            time.sleep(0.001)
+        return 0
+
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert run(body) == 130
+    finally:
+        signal.signal(signal.SIGINT, outer)
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err and "Exception ignored" not in err
+    assert len(after) < 1000

@@ -18,9 +18,11 @@ from __future__ import annotations
 import argparse
 import errno
 import math
+import _thread
 import os
 import signal
 import sys
+import threading
 from contextlib import contextmanager
 from typing import Callable, Iterator
 
@@ -83,6 +85,9 @@ def _raise_terminated(signum, frame) -> None:
     raise Terminated()
 
 
+_lost: list[KeyboardInterrupt] = []  # raised where Python could not propagate them (see below)
+
+
 def _raise_interrupt(signum, frame) -> None:
     _received.append(KeyboardInterrupt())
     signal.default_int_handler(signum, frame)
@@ -99,7 +104,8 @@ def interrupts_recorded() -> Iterator[None]:
     """While inside, a Ctrl-C is recorded before it raises ``KeyboardInterrupt`` as usual (only
     where Python's own handler is in place: an ignored SIGINT stays ignored), and one raised
     where Python cannot propagate it (a ctypes callback: numba's compiler) is not printed as
-    an "Exception ignored" traceback."""
+    an "Exception ignored" traceback but raised again, so it lands once the callback has
+    returned (it was lost: a compile that went on succeeded, and the tool ran to its end)."""
     _received.clear()
     try:
         if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
@@ -111,14 +117,27 @@ def interrupts_recorded() -> Iterator[None]:
         return
     hook = sys.unraisablehook
 
+    timers: list[threading.Timer] = []
+
     def quiet(unraisable) -> None:
         if not isinstance(unraisable.exc_value, KeyboardInterrupt):
             hook(unraisable)
+        elif signal.getsignal(signal.SIGINT) is _raise_interrupt:
+            # again, from a thread: raised here, it would be this hook's and lost the same way;
+            # the main thread takes it at its next chance (past the callback, or here again)
+            _lost.append(unraisable.exc_value)
+            timer = threading.Timer(0.001, _thread.interrupt_main)
+            timer.daemon = True
+            timers.append(timer)
+            timer.start()
 
+    _lost.clear()
     sys.unraisablehook = quiet
     try:
         yield
     finally:
+        for timer in timers:  # a body that ended first: run() reports the lost one
+            timer.cancel()
         sys.unraisablehook = hook
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
@@ -172,7 +191,10 @@ def run(body: Callable[[], int], on_interrupt: Callable[[], str] | None = None) 
 
     try:
         with sigterm_as_interrupt(), interrupts_recorded():
-            return body()
+            status = body()
+        if _lost:  # a Ctrl-C that a ctypes callback swallowed, and the body ended before it landed
+            return interrupted(_lost[-1])
+        return status
     except KeyboardInterrupt as exc:
         return interrupted(exc)
     except BrokenPipeError:  # `tool | head`: the reader left; not an error of ours
