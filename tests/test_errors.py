@@ -351,7 +351,7 @@ def test_evaluate_stops_on_ctrl_c_and_writes_nothing(tmp_path, numba_cache):
                             env=env, start_new_session=True, preexec_fn=_default_sigint)
     assert proc.stdout.readline().strip() == "go"
     import time
-    time.sleep(0.5)  # inside main: 1000 A* episodes on 128x128 take minutes
+    time.sleep(0.5)  # inside main: the maps, the compiled code's load (or compile), the episodes
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err, err
