@@ -351,7 +351,7 @@ def test_evaluate_stops_on_ctrl_c_and_writes_nothing(tmp_path, numba_cache):
                             env=env, start_new_session=True, preexec_fn=_default_sigint)
     assert proc.stdout.readline().strip() == "go"
     import time
-    time.sleep(0.5)  # inside main: 1000 A* episodes on 128x128 take minutes
+    time.sleep(0.5)  # inside main: the maps, the compiled code's load (or compile), the episodes
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err, err
@@ -412,3 +412,32 @@ def test_every_tool_main_takes_the_one_error_path():
             continue
         mod = __import__(f"segway_agent.cli.{m.name}", fromlist=["main"])
         assert "cli_main(" in inspect.getsource(mod.main), m.name
+
+
+def test_a_ctrl_c_lost_in_a_ctypes_callback_still_stops_the_tool(capsys):
+    """A Ctrl-C whose KeyboardInterrupt is raised inside a ctypes callback (numba's compiler
+    calls back into Python) cannot propagate; it used to be dropped, so a compile that went on
+    succeeded and the tool ran to its end (exit 0, outputs written: a cold-cache `evaluate`
+    did). It is raised again once the callback returns."""
+    import ctypes
+    import time
+    from hazard_sim.clierrors import run
+
+    callback = ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signal.SIGINT))
+    after = []
+
+    def body():
+        callback()  # the handler raises in the callback; ctypes can only report it
+        for _ in range(1000):  # a second of work after it: the interrupt lands in it
+            after.append(1)
+            time.sleep(0.001)
+        return 0
+
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert run(body) == 130
+    finally:
+        signal.signal(signal.SIGINT, outer)
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err and "Exception ignored" not in err
+    assert len(after) < 1000

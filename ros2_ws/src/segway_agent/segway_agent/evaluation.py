@@ -14,7 +14,7 @@ only for the final numbers, so nothing is tuned on the episodes it is scored on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 
@@ -26,6 +26,7 @@ from hazard_sim.runs import MAPS, PAIRS, SEED
 from hazard_sim.scenario import Scenario
 from hazard_sim.world import HazardWorld, Status
 
+from . import baseline_episodes
 from .policies import LearnedPolicy, Policy
 
 
@@ -46,6 +47,7 @@ class EvalResult:
     episodes: int
     mean_ticks: float          # over successful episodes (nan if none)
     outcomes: dict
+    steps: int = field(default=-1, compare=False)  # ticks of all episodes (not in to_dict)
 
     @property
     def rate(self) -> float:
@@ -157,14 +159,16 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
     flood, sensors, rewards and step limit. Episode ``j`` of map ``bm`` draws its flood from
     ``rng_of(bm, j)`` (default :func:`episode_rng_of` with ``seed`` and ``split``). A greedy
     :class:`LearnedPolicy` plays on the compiled kernel (``kernel``: as for
-    :func:`~segway_agent.training.train`), with the same results."""
+    :func:`~segway_agent.training.train`), an :class:`~.policies.AStarPolicy` or the
+    :class:`~.policies.RandomPolicy` on :mod:`.baseline_episodes` (unless ``kernel`` is
+    False, or for A* the planner is not compiled), with the same results."""
     fc = build.flood_config(scenario)
     sensors, rewards = build.sensor_config(scenario), build.reward_config(scenario)
     max_steps = scenario.steps_limit
     if rng_of is None:
         def rng_of(bm: BenchmarkMap, j: int) -> np.random.Generator:
             return episode_rng_of(bm, seed, fc.kind, j, split)
-    ok, ticks = 0, []
+    ok, ticks, steps = 0, [], 0
     outcomes = {s.name.lower(): 0 for s in Status if s != Status.RUNNING}
     n = 0
     for bm in cases_of(scenario, maps):
@@ -182,6 +186,19 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
             policy.repeats_broken += broken
             for st, t in zip(status.tolist(), tk.tolist()):
                 n += 1
+                steps += t
+                outcomes[Status(st).name.lower()] += 1
+                if st == Status.SUCCEEDED:
+                    ok += 1
+                    ticks.append(t)
+            continue
+        if kernel is not False and baseline_episodes.applies(policy, world):
+            js = range(min(pairs, len(pp)))
+            status, tk = baseline_episodes.episodes(
+                policy, world, [pp[j] for j in js], [rng_of(bm, j) for j in js])
+            for st, t in zip(status.tolist(), tk.tolist()):
+                n += 1
+                steps += t
                 outcomes[Status(st).name.lower()] += 1
                 if st == Status.SUCCEEDED:
                     ok += 1
@@ -195,8 +212,9 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
             while not world.done:
                 world.step(act(world))
             n += 1
+            steps += world.tick
             outcomes[world.status.name.lower()] += 1
             if world.status == Status.SUCCEEDED:
                 ok += 1
                 ticks.append(world.tick)
-    return EvalResult(ok, n, float(np.mean(ticks)) if ticks else float("nan"), outcomes)
+    return EvalResult(ok, n, float(np.mean(ticks)) if ticks else float("nan"), outcomes, steps)

@@ -36,6 +36,7 @@ import re
 import zipfile
 import zlib
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -64,25 +65,45 @@ class QTableError(ValueError):
 
 
 def save_learner(learner: TabularLearner, path: str | os.PathLike, observation: dict | None = None,
-                 training: dict | None = None, tables=None, compress: bool = True) -> Path:
+                 training: dict | None = None, tables=None, compress: bool = True,
+                 members: "Members | None" = None) -> Path:
     """Write ``learner`` to ``path`` atomically (a reader never sees half a file).
 
     ``tables``: the compiled kernel's :class:`~segway_agent.kernel.KernelTables` holding the
     learner's tables (its counters and RNG state are the learner's); the file is the same as
     for the learner with those tables as dicts. Ctrl-C and SIGTERM wait until it is written.
     ``compress=False``: the zip members are stored, not deflated (5x the size, a tenth of the
-    time: training's checkpoints); readers do not care."""
+    time: training's checkpoints); readers do not care. ``members``: :func:`table_members` of
+    this learner (and ``tables``), made once for several files of the same tables (``train``'s
+    last checkpoint and ``qtable.npz``: sorting and gathering a 128x128 run's 100,000 states
+    took a third of a second per file)."""
     with signals_deferred():
-        return _save(learner, path, observation, training, tables, compress)
+        return _save(learner, path, observation, training, tables, compress, members)
 
 
-def _save(learner, path, observation, training, tables, compress: bool = True) -> Path:
+class Members(NamedTuple):
+    """A learner's tables as the file's arrays (everything but ``meta``)."""
+
+    key_kind: str
+    n_states: int
+    arrays: dict
+
+
+def table_members(learner: TabularLearner, tables=None) -> Members:
+    """The arrays :func:`save_learner` writes for ``learner`` (its tables, or the kernel's
+    ``tables``); read only."""
     arrays: dict[str, np.ndarray] = {}
     if tables is not None:
-        key_kind = "bytes"
-        n_states = _kernel_arrays(tables, learner, arrays)
-    else:
-        key_kind, n_states = _dict_arrays(learner, arrays)
+        return Members("bytes", _kernel_arrays(tables, learner, arrays), arrays)
+    key_kind, n_states = _dict_arrays(learner, arrays)
+    return Members(key_kind, n_states, arrays)
+
+
+def _save(learner, path, observation, training, tables, compress: bool = True,
+          members: Members | None = None) -> Path:
+    key_kind, n_states, arrays = members if members is not None else \
+        table_members(learner, tables)
+    arrays = dict(arrays)
     meta = {
         "format": FORMAT, "version": VERSION, "learner": learner.kind,
         "n_actions": learner.n_actions, "key_kind": key_kind, "n_states": n_states,
@@ -112,18 +133,36 @@ def _kernel_arrays(kt, learner: TabularLearner, arrays: dict) -> int:
     words = kt.ekeys[:n].view(">u8")
     order = np.lexsort((elen,) + tuple(words[:, j] for j in range(words.shape[1] - 1, -1, -1)))
     lengths = elen[order]
+    from . import kernel
+    compiled = kernel.numba is not None  # one pass per member instead of NumPy's three
     if n == 0 or (lengths == lengths[0]).all():
-        arrays["keys"] = np.ascontiguousarray(kt.ekeys[:n][order, :int(lengths[0]) if n else 0])
+        if compiled and n:
+            keys = np.empty((n, int(lengths[0])), np.uint8)
+            kernel.file_keys(kt.ekeys, kt.elen, order, keys.reshape(-1))
+            arrays["keys"] = keys
+        else:
+            arrays["keys"] = np.ascontiguousarray(kt.ekeys[:n][order, :int(lengths[0]) if n else 0])
     else:
-        mask = np.arange(kt.key_width)[None, :] < elen[order][:, None]
-        arrays["key_data"] = kt.ekeys[:n][order][mask]
+        if compiled:
+            data = np.empty(int(lengths.sum()), np.uint8)
+            kernel.file_keys(kt.ekeys, kt.elen, order, data)
+            arrays["key_data"] = data
+        else:
+            mask = np.arange(kt.key_width)[None, :] < elen[order][:, None]
+            arrays["key_data"] = kt.ekeys[:n][order][mask]
         arrays["key_offsets"] = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     lev = elev[order]
     for lv in range(learner.n_levels):
         at = lev == lv
         for x in range(nt):
-            inx = kt.present[x, :n][order] & at
-            q = np.where(inx[:, None], kt.rows[x, :n][order], learner.config.q_init)
+            if compiled:
+                q = np.empty((n, A), np.float64)
+                inx = np.empty(n, np.bool_)
+                kernel.file_rows(kt.rows[x], kt.present[x], kt.elev, order, lv,
+                                 float(learner.config.q_init), q, inx)
+            else:
+                inx = kt.present[x, :n][order] & at
+                q = np.where(inx[:, None], kt.rows[x, :n][order], learner.config.q_init)
             arrays[f"q{lv * nt + x}"] = q.reshape(n, A)
             arrays[f"in{lv * nt + x}"] = inx
     return n
