@@ -5,10 +5,10 @@ A fast path, not a second definition (as :mod:`.kernel` is for the learned polic
 policy (:meth:`~.policies.AStarPolicy.act_full`), the planner (:func:`.planner.plan_reference`,
 compiled as :func:`.planner._astar`) and the world (:class:`hazard_sim.world.HazardWorld`) stay
 the readable reference. Here one call plays all of a map's episodes: per step the policy's
-"does the rest of the plan still hold" test, a replan when it does not (the same search as
-:func:`.planner._astar`, reading the cell codes of the current tick from the static codes and
-the episode's arrival field instead of a codes array: a cell is hazard at tick ``t`` when its
-arrival is ``<= t``, as ``HazardWorld.codes()`` marks it), the best-effort move when no dry
+"does the rest of the plan still hold" test, a replan when it does not (the planner's own
+:func:`.planner._astar`, with ``coded``: it reads the cell codes of the current tick from the
+static codes and the episode's arrival field instead of a codes array, a cell being hazard at
+tick ``t`` when its arrival is ``<= t``, as ``HazardWorld.codes()`` marks it), the best-effort move when no dry
 path exists (:func:`.planner.best_effort_action`, its ties broken by the policy's own NumPy
 ``Generator``, drawn with numba's implementation, checked by :func:`.kernel.draws_match`), and
 the engine's step (:func:`.kernel._step`, :mod:`hazard_sim.core`'s functions). The Python
@@ -37,7 +37,8 @@ from hazard_sim.grid import HAZARD, OBSTACLE
 from hazard_sim.world import N_ACTIONS
 
 from . import kernel as K
-from .planner import _DX, _DY, DIAGONAL_COST, _sift_down, _sift_up, compiled
+from .planner import _DUMMY_B as _NO_WET
+from .planner import _DX, _DY, DIAGONAL_COST, _astar, compiled
 
 njit = K.njit
 
@@ -54,74 +55,6 @@ def _obstacle(sta, fld, tick, y, x):
     """Whether ``HazardWorld.codes()`` says OBSTACLE at ``(x, y)`` at ``tick`` (obstacles never
     flood in the engine's fields, but the codes are what the policy reads)."""
     return sta[y, x] == OBSTACLE and fld[y, x] > tick
-
-
-@njit(cache=True)
-def _search(sta, fld, tick, safe, use_goal, gx, gy, zone, forecast, margin, sx, sy, cap, diag,
-            stamp, gen, g, f, ticks, parent, pos, heap):
-    """:func:`.planner._astar` on the codes of ``tick`` (static codes ``sta``, arrival
-    ``fld``), the forecast being ``fld`` itself; margin only with the forecast. Returns
-    ``(found, the safe cell reached)``; the caller walks ``parent`` back to the start."""
-    h, w = sta.shape
-    s = sy * w + sx
-    stamp[s] = gen
-    g[s] = 0.0
-    f[s] = float(max(abs(sx - gx), abs(sy - gy))) if use_goal else zone[sy, sx]
-    ticks[s] = 0
-    parent[s] = -1
-    heap[0] = s
-    pos[s] = 0
-    size = 1
-    expanded = 0
-    while size > 0:
-        i = heap[0]
-        size -= 1
-        if size > 0:
-            heap[0] = heap[size]
-            pos[heap[0]] = 0
-            _sift_down(heap, pos, f, g, 0, size)
-        pos[i] = -1  # closed
-        expanded += 1
-        x = i % w
-        y = i // w
-        if safe[y, x] and i != s:
-            return True, i
-        if expanded > cap:
-            break
-        k = ticks[i] + 1
-        gi = g[i]
-        for a in range(8):
-            dx = _DX[a]
-            dy = _DY[a]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or nx >= w or ny < 0 or ny >= h or _obstacle(sta, fld, tick, ny, nx):
-                continue
-            if dx != 0 and dy != 0 and _obstacle(sta, fld, tick, y, nx) and \
-                    _obstacle(sta, fld, tick, ny, x):
-                continue  # no squeezing between two obstacles
-            if _hazard(sta, fld, tick, ny, nx):
-                continue
-            j = ny * w + nx
-            seen = stamp[j] == gen
-            if seen and pos[j] < 0:
-                continue  # closed
-            if forecast and fld[ny, nx] <= tick + k + margin and not safe[ny, nx]:
-                continue
-            ng = gi + (diag if dx != 0 and dy != 0 else 1.0)
-            if seen and not ng < g[j]:
-                continue
-            g[j] = ng
-            f[j] = ng + (float(max(abs(nx - gx), abs(ny - gy))) if use_goal else zone[ny, nx])
-            ticks[j] = k
-            parent[j] = i
-            if not seen:
-                stamp[j] = gen
-                heap[size] = j
-                pos[j] = size
-                size += 1
-            _sift_up(heap, pos, f, g, pos[j])
-    return False, -1
 
 
 @njit(cache=True)
@@ -246,20 +179,14 @@ def _episodes(cw, fields, field_of, starts, goals, safe, zone, forecast, use_goa
                     a = 0
                 else:
                     gen += 1
-                    found, end = _search(sta, fld, tick, safe, use_goal, gx, gy, zone, forecast,
-                                         margin, ax, ay, cap, DIAGONAL_COST, stamp, gen, g, f,
-                                         ticks, parent, pos, heap)
+                    # the planner's own search, on the codes of this tick
+                    found, _, out = _astar(sta, safe, use_goal, gx, gy, zone, forecast, fld,
+                                           tick, margin, False, _NO_WET, ax, ay, cap,
+                                           DIAGONAL_COST, stamp, gen, g, f, ticks, parent, pos,
+                                           heap, True)
                     if found:
-                        s = ay * w + ax
-                        m = 0
-                        j = end
-                        while j != s:
-                            m += 1
-                            j = parent[j]
-                        j = end
-                        for q in range(m - 1, -1, -1):
-                            path[q] = j
-                            j = parent[j]
+                        m = out.shape[0]
+                        path[:m] = out
                         plan_n = m
                         a = _towards(ax, ay, path[0], w)
                         k = 1

@@ -319,10 +319,22 @@ def _sift_down(heap, pos, f, g, k, size):
 
 
 @_njit
+def _code(codes, coded, arrival, t0, y, x):
+    """Cell ``(x, y)``'s code for :func:`_astar`: ``codes`` itself, or (``coded``) HAZARD once
+    the cell's arrival has come by ``t0``, else its static code."""
+    if coded and arrival[y, x] <= t0:
+        return 2
+    return codes[y, x]
+
+
+@_njit
 def _astar(codes, safe, use_goal, gx, gy, zone, use_arrival, arrival, t0, margin, use_wet, wet,
-           sx, sy, cap, diag, stamp, gen, g, f, ticks, parent, pos, heap):
+           sx, sy, cap, diag, stamp, gen, g, f, ticks, parent, pos, heap, coded=False):
     """The search of :func:`plan_reference` (see the module docstring). Returns ``(found,
-    expanded, path)``, the path as flat indices from the first move to the safe cell."""
+    expanded, path)``, the path as flat indices from the first move to the safe cell.
+    ``coded``: ``codes`` are the static codes and a cell reads HAZARD once ``arrival`` at it
+    has come by ``t0`` (the world's codes of tick ``t0``, what the compiled baseline episodes
+    pass); otherwise ``codes`` are the codes now."""
     h, w = codes.shape
     s = sy * w + sx
     stamp[s] = gen
@@ -366,14 +378,16 @@ def _astar(codes, safe, use_goal, gx, gy, zone, use_arrival, arrival, t0, margin
             dy = _DY[a]
             nx = x + dx
             ny = y + dy
-            if nx < 0 or nx >= w or ny < 0 or ny >= h or codes[ny, nx] == 1:
+            if nx < 0 or nx >= w or ny < 0 or ny >= h or \
+                    _code(codes, coded, arrival, t0, ny, nx) == 1:
                 continue
-            if dx != 0 and dy != 0 and codes[y, nx] == 1 and codes[ny, x] == 1:
+            if dx != 0 and dy != 0 and _code(codes, coded, arrival, t0, y, nx) == 1 and \
+                    _code(codes, coded, arrival, t0, ny, x) == 1:
                 continue  # no squeezing between two obstacles
             if use_wet:
                 if wet[ny, nx]:
                     continue
-            elif codes[ny, nx] == 2:
+            elif _code(codes, coded, arrival, t0, ny, nx) == 2:
                 continue
             j = ny * w + nx
             seen = stamp[j] == gen
