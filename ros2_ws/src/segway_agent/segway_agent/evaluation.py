@@ -168,53 +168,38 @@ def evaluate(make: Callable[[], Policy], scenario: Scenario, maps=MAPS.default,
     if rng_of is None:
         def rng_of(bm: BenchmarkMap, j: int) -> np.random.Generator:
             return episode_rng_of(bm, seed, fc.kind, j, split)
-    ok, ticks, steps = 0, [], 0
     outcomes = {s.name.lower(): 0 for s in Status if s != Status.RUNNING}
-    n = 0
+    ends: list[tuple[int, int]] = []  # per episode (final status, final tick)
     for bm in cases_of(scenario, maps):
         world = HazardWorld(bm.map, fc, sensors, rewards, max_steps)
         policy = make()
         pp = pairs_of(bm, split, max(pairs, 100))
+        js = range(min(pairs, len(pp)))
         if _on_kernel(policy, kernel, world):
             from .kernel import evaluate_episodes
             assert isinstance(policy, LearnedPolicy)
-            js = range(min(pairs, len(pp)))
             status, tk, broken = evaluate_episodes(
                 policy.learner, world, policy.memory, [(int(pp[j][0]), int(pp[j][1])) for j in js],
                 [rng_of(bm, j) for j in js],
                 shield=policy.shield_for(world))
             policy.repeats_broken += broken
-            for st, t in zip(status.tolist(), tk.tolist()):
-                n += 1
-                steps += t
-                outcomes[Status(st).name.lower()] += 1
-                if st == Status.SUCCEEDED:
-                    ok += 1
-                    ticks.append(t)
+            ends += zip(status.tolist(), tk.tolist())
             continue
         if kernel is not False and baseline_episodes.applies(policy, world):
-            js = range(min(pairs, len(pp)))
             status, tk = baseline_episodes.episodes(
                 policy, world, [pp[j] for j in js], [rng_of(bm, j) for j in js])
-            for st, t in zip(status.tolist(), tk.tolist()):
-                n += 1
-                steps += t
-                outcomes[Status(st).name.lower()] += 1
-                if st == Status.SUCCEEDED:
-                    ok += 1
-                    ticks.append(t)
+            ends += zip(status.tolist(), tk.tolist())
             continue
-        for j in range(min(pairs, len(pp))):
+        for j in js:
             sx, sy, gx, gy = (int(v) for v in pp[j])
             world.reset(rng_of(bm, j), start=(sx, sy), goal=(gx, gy))
             policy.reset(world)
             act = policy.act
             while not world.done:
                 world.step(act(world))
-            n += 1
-            steps += world.tick
-            outcomes[world.status.name.lower()] += 1
-            if world.status == Status.SUCCEEDED:
-                ok += 1
-                ticks.append(world.tick)
+            ends.append((int(world.status), world.tick))
+    for st, t in ends:
+        outcomes[Status(st).name.lower()] += 1
+    ticks = [t for st, t in ends if st == Status.SUCCEEDED]
+    ok, n, steps = len(ticks), len(ends), sum(t for _, t in ends)
     return EvalResult(ok, n, float(np.mean(ticks)) if ticks else float("nan"), outcomes, steps)
