@@ -309,7 +309,8 @@ def test_two_graphs_side_by_side_under_namespaces(ctx):
     for ns in phases:
         procs.append(start_ns(ns, "hazard_sim", "world", "tick_rate:=5.0", "seed:=1", "pair_index:=0"))
     try:
-        assert spin_until(ex, lambda: all(AgentPhase.ACTION in p for p in phases.values()), timeout=30), phases
+        # six processes start on a shared machine: allow them a minute to reach ACTION
+        assert spin_until(ex, lambda: all(AgentPhase.ACTION in p for p in phases.values()), timeout=60), phases
         fail.publish(SensorFailure(failed=True, reason="only robot1"))
         terminal = (AgentPhase.SUCCEEDED, AgentPhase.FAILED)
         assert spin_until(ex, lambda: all(p and p[-1] in terminal for p in phases.values()), timeout=60)
