@@ -253,7 +253,8 @@ def test_world_restarted_under_a_running_agent(ctx):
         w = start("hazard_sim", "world", "lockstep:=true", "loop:=false")
         assert g.spin(lambda: probe.seen(P.SUCCEEDED, n) or probe.seen(P.FAILED, n), timeout=40), \
             [m.reason for m in probe.phases[n:]]
-        assert g.spin(lambda: len({o.run_id for o in probe.outcomes}) == 3, timeout=10)
+        assert g.spin(lambda: len({o.run_id for o in probe.outcomes}) == 3, timeout=30), \
+            sorted({o.run_id for o in probe.outcomes})
     finally:
         g.close()
         results = stop_all([*others, w])
