@@ -231,6 +231,44 @@ def test_double_sigint_as_under_launch_exits_every_node_cleanly(ctx, forward_aft
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, f"{name}: {err[-1500:]}"
 
 
+HANGING_NODE = """
+import sys, time
+from rclpy.node import Node
+from hazard_sim.nodes.common import runner
+
+class Hangs(Node):
+    def __init__(self):
+        super().__init__("hangs")
+        self.create_timer(0.05, lambda: print("spinning", flush=True))
+
+    def destroy_node(self):  # a DDS tear-down that never returns
+        time.sleep(600)
+
+runner.CLEANUP_LIMIT = 1.0
+sys.exit(runner.spin_node(Hangs, "hangs"))
+"""
+
+
+def test_a_node_whose_clean_up_hangs_still_exits_0_soon_after_ctrl_c():
+    """Seen once in CI: a world node still running 15 s after SIGINT (six nodes stopping at
+    once, loaded machine). The process now exits ``CLEANUP_LIMIT`` after the signal anyway,
+    with exit code 0 and where it stood (before: it waited for the tear-down forever)."""
+    p = subprocess.Popen([sys.executable, "-c", HANGING_NODE], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "spinning", p.stderr.read()
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err[-1500:]
+    assert time.monotonic() - t0 < 10
+    assert "clean-up did not finish in 1 s; exiting anyway" in err
+    assert "destroy_node" in err  # the stack of the thread that hung
+
+
 # --- 4: a node of the graph restarting ------------------------------------------------------
 
 def test_world_restarted_under_a_running_agent(ctx):

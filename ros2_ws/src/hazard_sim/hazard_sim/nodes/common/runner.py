@@ -11,15 +11,21 @@
   signals are ignored during the clean-up and while the interpreter
   exits (SIG_IGN, which Python's finalization keeps; a Python handler would be reset to the
   default, and the second SIGINT would kill the process with -2).
+* Stopping is bounded (:func:`exit_after`): a node process that has not exited
+  ``CLEANUP_LIMIT`` seconds after the first signal (seen once, under load, with six nodes
+  stopping at the same moment) prints where each thread stands and exits anyway.
 * A bad parameter, input file or ``--ros-args`` exits 2 with one line naming it.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import re
 import signal
 import sys
+import threading
+import time
 from typing import Callable
 
 import rclpy
@@ -30,14 +36,40 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 
+CLEANUP_LIMIT = 5.0  # [s] a stopping node's clean-up may take before the process exits anyway
+
+
+def exit_after(seconds: float, code: int) -> None:
+    """Bound what is left of the process: after ``seconds`` print a warning and every thread's
+    stack to stderr and ``os._exit(code)``. A daemon thread does it; should the main thread
+    hold the GIL in a call that never returns, faulthandler's own watchdog (no GIL needed)
+    exits with 1 after twice the time."""
+    faulthandler.dump_traceback_later(2 * seconds, exit=True)
+
+    def watchdog() -> None:
+        time.sleep(seconds)
+        sys.stderr.write(f"clean-up did not finish in {seconds:g} s; exiting anyway. "
+                         f"Where it stood:\n")
+        sys.stderr.flush()
+        faulthandler.dump_traceback(all_threads=True)
+        os._exit(code)
+
+    threading.Thread(target=watchdog, name="exit_after", daemon=True).start()
+
+
 class StopFlag:
     """SIGINT/SIGTERM handler that only records the request (with rclpy's own handlers off:
-    ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``)."""
+    ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``). With ``bound`` [s], the
+    first signal also arms :func:`exit_after` (exit code 0): what is left of the process, the
+    callback under way and the clean-up, then has that long."""
 
-    def __init__(self) -> None:
+    def __init__(self, bound: float | None = None) -> None:
         self.stopping = False
+        self.bound = bound
 
     def __call__(self, signum=None, frame=None) -> None:
+        if not self.stopping and self.bound is not None:
+            exit_after(self.bound, 0)
         self.stopping = True
 
     def install(self) -> "StopFlag":
@@ -99,7 +131,7 @@ def spin_node(make_node: Callable[[], Node], name: str, args=None,
         print(f"{name}: unknown argument(s) {' '.join(rest)!r} (parameters go after --ros-args: "
               f"--ros-args -p name:=value; see --help)", file=sys.stderr)
         return 2
-    stop = StopFlag().install()
+    stop = StopFlag(CLEANUP_LIMIT if args is None else None).install()
     node = None
     executor = None
     code = 0
