@@ -316,3 +316,63 @@ def test_map_prior_agrees_with_the_world_on_a_map_that_is_not_square():
             k = w.key()
             assert k[-2:] == map_prior(g.obstacles, g.safe, w.proximity(), w.agent)
             w.step(int(rng.integers(8)))
+
+
+# --- recall: the map prior's memory of water ----------------------------------------------
+
+def test_recall_distance_is_the_numpy_field_with_the_seen_cells_closed():
+    """core.recall_distance (plain loops, compiled by the kernel) and world.recall_zone (NumPy,
+    the engine's and the agent's) give the same numbers; with nothing seen, the static zone."""
+    from hazard_sim.world import _padded_zone, recall_zone
+    rng = np.random.default_rng(4)
+    for size, density in ((32, "sparse"), (32, "dense"), (64, "dense")):
+        bm = map_set_map("validation", size, density, 2)
+        w = build.world(Scenario(size=size, density=density, home=True, recall=True), bm.map)
+        v = w.view()
+        free = np.argwhere(~bm.map.obstacles)
+        for frac in (0.0, 0.05, 0.3):
+            seen = np.zeros(bm.map.shape, bool)
+            pick = free[rng.random(len(free)) < frac]
+            seen[pick[:, 0], pick[:, 1]] = True
+            p = v.pad
+            seen_pad = np.zeros((v.height + 2 * p, v.W), np.uint8)
+            seen_pad[p:p + v.height, p:p + v.width] = seen
+            out = np.empty(len(v.static))
+            core.recall_distance(v.static, seen_pad.ravel(), v.safe, v.W, w._recall_far, out,
+                                 np.empty(len(v.static), np.int64))
+            ref = recall_zone(bm.map.obstacles, bm.map.safe, seen, p)
+            assert np.array_equal(out, ref)
+            if frac == 0.0:
+                assert np.array_equal(ref, _padded_zone(bm.map.obstacles.tobytes(),
+                                                        bm.map.safe.tobytes(), bm.map.shape, p)[0])
+
+
+def test_recall_remembers_water_out_of_view_and_the_agents_map_prior_agrees():
+    """With recall the world's key, and a ROS agent's MapPrior fed each tick's window, agree
+    step for step, and differ from the map prior without memory once water seen earlier (now
+    out of the window) closes the static way home."""
+    from hazard_sim.world import MapPrior
+    sc = Scenario(home=True, recall=True, size=64, density="dense", flood_type="A")
+    bm = map_set_map("validation", 64, "dense", 0)
+    w = build.world(sc, bm.map)
+    differs = steps = 0
+    for ep in range(6):
+        w.reset(ep, start=tuple(int(v) for v in bm.pairs[ep][:2]))
+        mp = MapPrior(bm.map.obstacles, bm.map.safe, recall=True)
+        mp.observe(w.proximity(), w.agent)
+        while not w.done:
+            k = w.key()
+            assert k[-2:] == mp.key(w.proximity(), w.agent) == bytes(w.home_plan())
+            differs += k[-2:] != map_prior(bm.map.obstacles, bm.map.safe, w.proximity(), w.agent)
+            w.step(6 if k[-2] == core.NO_WAY else k[-2])
+            mp.observe(w.proximity(), w.agent)
+            steps += 1
+        assert mp.seen.sum() == w._seen.sum()
+    assert steps > 200 and differs > 0
+
+
+def test_recall_needs_the_map_prior():
+    with pytest.raises(ValueError, match="recall.*needs home"):
+        SensorConfig(recall=True)
+    assert "recall" not in SensorConfig(home=True).to_dict()  # files before it stay as they were
+    assert SensorConfig(home=True, recall=True).to_dict()["recall"] is True

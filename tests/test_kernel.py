@@ -107,6 +107,12 @@ VARIANTS = {
         learner=dict(backoff="home+compass")),
     "home, exact key too, flood C": dict(scenario=dict(home=True, flood_type="C"),
                                          learner=dict(backoff="home")),
+    "home+compass with recall (the memory of water), dense maps, flood A": dict(
+        scenario=dict(home=True, recall=True, density="dense"),
+        learner=dict(backoff="home+compass")),
+    "home+near with recall, flood E": dict(
+        scenario=dict(home=True, recall=True, flood_type="E", ping_rate=0.3),
+        learner=dict(backoff="home+near")),
     "route, sonar range 3, odd window": dict(
         scenario=dict(window=7, sonar_range=3), learner=dict(backoff="route")),
     "q_init, fast decay, blocked penalty": dict(

@@ -35,7 +35,7 @@ from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
-from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables, uses_home
+from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables, uses_home, uses_recall
 from segway_agent.policies import DEFAULT_MEMORY, AStarPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,8 +62,9 @@ def engine_replay(fail_at: int):
     bm = benchmark_map(32, "sparse", 0)
     # the agent's seed 0 breaks ties; its default loop-breaking memory (and the table's shield)
     learned, meta = load_tables(str(DEFAULT_QTABLE), 0, DEFAULT_MEMORY)
-    # the table's keys hold the map prior: the world's keys then do too
-    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig(home=uses_home(meta)))
+    # the table's keys hold the map prior (with its memory of water): the world's keys then do too
+    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig(home=uses_home(meta),
+                                                           recall=uses_recall(meta)))
     sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
     w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
     astar = AStarPolicy(forecast=False)
@@ -83,7 +84,8 @@ def test_lockstep_is_deterministic_and_matches_the_engine(ctx, fail_at, outcome)
     """Same seed, same run, twice; and step for step what engine + A* + Q-tables (with the
     agent's loop-breaking memory) do alone, so the nodes only translate. Failing at tick 14 the
     learned policy (the shipped insurance_qtable.npz, its keys with the map prior the agent
-    builds from the map, safe_zone and pose messages) gets home in 31 ticks either way."""
+    builds from the map, safe_zone and pose messages, its memory of water from every tick's
+    proximity message) gets home either way."""
     a = run_graph(world=WORLD, fail_at=fail_at, timeout=60, context=ctx)
     b = run_graph(world=WORLD, fail_at=fail_at, timeout=60, context=ctx)
     assert a.outcome == outcome

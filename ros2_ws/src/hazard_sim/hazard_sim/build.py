@@ -25,7 +25,7 @@ def flood_config(sc: Scenario) -> FloodConfig:
 def sensor_config(sc: Scenario) -> SensorConfig:
     return SensorConfig(window=sc.window, sonar_range=sc.sonar_range, regions=sc.regions,
                         forecast=sc.forecast, station=sc.station,
-                        home=sc.home)
+                        home=sc.home, recall=sc.recall)
 
 
 def reward_config(sc: Scenario) -> Rewards:

@@ -277,3 +277,63 @@ def open_moves(win, n: int) -> int:
             continue
         out |= 1 << a
     return out
+
+
+def recall_observe(win, seen, zone, z0: int, zs: int, n: int, far: float) -> bool:
+    """The map prior's memory of water (``sensors.recall``): mark every cell the ``n x n``
+    proximity window ``win`` (codes, row-major; window cell ``(r, col)`` is padded cell
+    ``z0 + r * zs + col``) shows wet (code 2) in ``seen`` (one byte per padded cell). Water
+    never recedes, so a cell once seen wet stays closed to the way home. Returns whether a
+    newly seen cell was on a way home in ``zone`` (the distances in force, ``< far``): only then
+    does :func:`recall_distance` change anything."""
+    changed = False
+    for r in range(n):
+        base = z0 + r * zs
+        for c in range(n):
+            if win[r * n + c] == 2:
+                j = base + c
+                if seen[j] == 0:
+                    seen[j] = 1
+                    if zone[j] < far:
+                        changed = True
+    return changed
+
+
+def recall_distance(static, seen, safe, W: int, far: float, out, queue) -> None:
+    """The free-path distance [moves] to the safe zone on the static map with every cell in
+    ``seen`` closed as well (padded grid, one value per cell in ``out``): breadth-first from
+    the safe cells that are neither obstacles (``static`` code 1; the padding is) nor seen wet,
+    every move costing 1, a diagonal refused when both orthogonal cells it passes are closed
+    (the engine's move rule). Unreached cells, and distances of ``far`` or more, read ``far``,
+    as :func:`hazard_sim.world.zone_distance` on the padded grid does. ``queue``: int scratch
+    of one entry per cell. With nothing seen it equals the static ``zone``."""
+    P = static.shape[0]
+    tail = 0
+    for i in range(P):
+        out[i] = -1.0
+        if safe[i] != 0 and static[i] != 1 and seen[i] == 0:
+            out[i] = 0.0
+            queue[tail] = i
+            tail += 1
+    q = 0
+    while q < tail:
+        cur = queue[q]
+        q += 1
+        d = out[cur] + 1.0
+        for a in range(8):
+            dx = _DX[a]
+            dy = _DY[a]
+            j = cur + dy * W + dx
+            if out[j] >= 0.0 or static[j] == 1 or seen[j] != 0:
+                continue
+            if dx != 0 and dy != 0:
+                o1 = cur + dx
+                o2 = cur + dy * W
+                if (static[o1] == 1 or seen[o1] != 0) and (static[o2] == 1 or seen[o2] != 0):
+                    continue
+            out[j] = d
+            queue[tail] = j
+            tail += 1
+    for i in range(P):
+        if out[i] < 0.0 or out[i] > far:
+            out[i] = far

@@ -38,7 +38,7 @@ EDGES = ("right", "left", "top", "bottom")
 MAP_EDGES = ("west", "east", "north", "south")  # a map file's safe and start bands
 # settings added after results were cached: left out of to_dict() at their defaults, so a
 # configuration's record (and every cached result's signature) stays what it was
-LATER_SETTINGS = ("safe_edge", "start_edge", "home")
+LATER_SETTINGS = ("safe_edge", "start_edge", "home", "recall")
 SPREADS = ("euclidean", "geodesic")
 DENSITY_NAMES = ("sparse", "dense")
 GROUPS = ("map", "flood", "sensors", "episode", "rewards")
@@ -223,6 +223,10 @@ class Scenario:
                     "of the way home through the proximity window on the robot's static map "
                     "(hazard_sim.core.home_plan; default false: the report's E = (F, S); true: "
                     "the shipped Insurance policy's key, the project's addition)", "sensors")
+    recall: bool = _s(False, "the map prior remembers the water the proximity window has shown "
+                      "this episode (water never recedes) and plans home on the static map "
+                      "without it (hazard_sim.core.recall_distance; needs home; default false)",
+                      "sensors")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")

@@ -50,10 +50,14 @@ class SensorConfig:
     forecast: int = SETTINGS["forecast"].default
     station: bool = SETTINGS["station"].default
     home: bool = SETTINGS["home"].default
+    recall: bool = SETTINGS["recall"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):  # ranges: hazard_sim.scenario
             object.__setattr__(self, f.name, check(f.name, getattr(self, f.name), f"sensor {f.name}"))
+        if self.recall and not self.home:
+            raise ValueError("sensor recall is the map prior's memory of water: it needs home "
+                             "true (got recall true, home false)")
 
     @property
     def key_size(self) -> int:
@@ -63,11 +67,11 @@ class SensorConfig:
             (2 if self.home else 0)
 
     def to_dict(self) -> dict:
-        """The fields as plain data; ``home`` only when true (files before it stay as they
-        were, and read as false)."""
+        """The fields as plain data; ``home`` and ``recall`` only when true (files before them
+        stay as they were, and read as false)."""
         return {f.name: (bool(v) if isinstance(v, bool) else int(v))
                 for f in fields(self) for v in [getattr(self, f.name)]
-                if f.name != "home" or v}
+                if f.name not in ("home", "recall") or v}
 
     @classmethod
     def from_dict(cls, data: dict) -> "SensorConfig":

@@ -153,27 +153,93 @@ def _padded_zone(obstacles: bytes, safe: bytes, shape: tuple[int, int], pad: int
     return zd, zd.tolist()
 
 
-def map_prior(obstacles: np.ndarray, safe: np.ndarray, window: np.ndarray, cell) -> bytes:
-    """The map prior's two key bytes (:func:`hazard_sim.core.home_plan`) of a robot at ``cell``
-    ``(x, y)`` that sees the ``n x n`` proximity ``window`` (codes, the robot at
-    ``[n//2, n//2]``), on the static map ``obstacles`` / ``safe`` (``bool (h, w)``): what
-    :meth:`HazardWorld.key` appends with ``sensors.home``, from what a ROS agent holds (its
-    map, safe zone, pose and proximity message) instead of a world."""
-    obstacles, safe = np.asarray(obstacles, bool), np.asarray(safe, bool)
-    window = np.asarray(window, np.uint8)
-    n = window.shape[0]
-    if window.shape != (n, n) or obstacles.shape != safe.shape:
-        raise ValueError(f"map_prior: a square window and equal map layers, got window "
-                         f"{window.shape}, obstacles {obstacles.shape}, safe {safe.shape}")
+def recall_zone(obstacles: np.ndarray, safe: np.ndarray, seen: np.ndarray, pad: int) -> np.ndarray:
+    """:func:`hazard_sim.core.recall_distance` on NumPy (the same numbers): the padded zone
+    distances (``float64``, flat, as :func:`_padded_zone`) with the cells ``seen`` wet
+    (``bool (h, w)``) closed as well."""
     h, w = obstacles.shape
-    x, y = (int(v) for v in cell)
-    if not (0 <= x < w and 0 <= y < h):
-        raise ValueError(f"map_prior: cell {(x, y)} is off the {w}x{h} map")
-    p = n + 1  # the world's padding
-    _, zone = _padded_zone(obstacles.tobytes(), safe.tobytes(), (h, w), p)
-    W = w + 2 * p
-    r, c = y + p - n // 2, x + p - n // 2
-    return bytes(core.home_plan(window.tobytes(), zone, r * W + c, W, n))
+    far = float(UNREACHABLE_DISTANCE * (w + h))
+    closed = obstacles | seen
+    grid = np.full((h + 2 * pad, w + 2 * pad), far)
+    grid[pad:pad + h, pad:pad + w] = np.minimum(bfs_distance(closed, safe & ~closed), far)
+    return grid.ravel()
+
+
+class MapPrior:
+    """The map prior's two key bytes (:func:`hazard_sim.core.home_plan`) from what a ROS agent
+    holds, its map, safe zone, pose and proximity messages, instead of a world: what
+    :meth:`HazardWorld.key` appends with ``sensors.home``. With ``recall``, call
+    :meth:`observe` with every tick's window (the memory of water, as ``HazardWorld`` keeps
+    it); a new episode needs a new ``MapPrior``. ``obstacles`` / ``safe``: ``bool (h, w)``;
+    windows are ``uint8 (n, n)`` codes with the robot at ``[n//2, n//2]``; cells ``(x, y)``."""
+
+    def __init__(self, obstacles: np.ndarray, safe: np.ndarray, recall: bool = False) -> None:
+        self.obstacles, self.safe = np.asarray(obstacles, bool), np.asarray(safe, bool)
+        if self.obstacles.shape != self.safe.shape or self.obstacles.ndim != 2:
+            raise ValueError(f"map_prior: equal 2-D map layers, got obstacles "
+                             f"{self.obstacles.shape}, safe {self.safe.shape}")
+        self.recall = bool(recall)
+        self._n: int | None = None
+        self._dirty = False
+        self._zone: np.ndarray = np.zeros(0)  # the distances in force (set on the first window)
+
+    def _frame(self, window, cell):
+        window = np.asarray(window, np.uint8)
+        n = window.shape[0]
+        if window.shape != (n, n) or (self._n is not None and n != self._n):
+            raise ValueError(f"map_prior: a square window of one side, got {window.shape}")
+        h, w = self.obstacles.shape
+        x, y = (int(v) for v in cell)
+        if not (0 <= x < w and 0 <= y < h):
+            raise ValueError(f"map_prior: cell {(x, y)} is off the {w}x{h} map")
+        if self._n is None:
+            self._n, self._pad = n, n + 1  # the world's padding
+            self._W = w + 2 * self._pad
+            self._far = float(UNREACHABLE_DISTANCE * (w + h))
+            self._static, self._list = _padded_zone(self.obstacles.tobytes(), self.safe.tobytes(),
+                                                    (h, w), self._pad)
+            self._zone = self._static
+            self._seen_pad = np.zeros((h + 2 * self._pad) * self._W, np.uint8)
+        r, c = y + self._pad - n // 2, x + self._pad - n // 2
+        return window, n, r, c, x, y
+
+    def observe(self, window, cell) -> None:
+        """This tick's window at ``cell`` into the memory of water (nothing without recall)."""
+        if not self.recall:
+            return
+        window, n, r, c, _, _ = self._frame(window, cell)
+        if core.recall_observe(window.tobytes(), self._seen_pad, self._zone, r * self._W + c,
+                               self._W, n, self._far):
+            self._dirty = True
+
+    @property
+    def seen(self) -> np.ndarray:
+        """``bool (h, w)``: the cells seen wet so far (a copy)."""
+        h, w = self.obstacles.shape
+        if self._n is None:
+            return np.zeros((h, w), bool)
+        p = self._pad
+        return self._seen_pad.reshape(h + 2 * p, self._W)[p:p + h, p:p + w].astype(bool)
+
+    def key(self, window, cell) -> bytes:
+        """The two bytes at ``cell`` seeing ``window`` (observe the window first with recall)."""
+        window, n, r, c, x, y = self._frame(window, cell)
+        zone = self._list
+        if self.recall:
+            if self._dirty:
+                self._zone = recall_zone(self.obstacles, self.safe, self.seen, self._pad)
+                self._dirty = False
+            i = (y + self._pad) * self._W + x + self._pad
+            if self._zone is not self._static and self._zone[i] < self._far:
+                zone = self._zone
+        return bytes(core.home_plan(window.tobytes(), zone, r * self._W + c, self._W, n))
+
+
+def map_prior(obstacles: np.ndarray, safe: np.ndarray, window: np.ndarray, cell) -> bytes:
+    """The map prior's two key bytes of a robot at ``cell`` ``(x, y)`` that sees the ``n x n``
+    proximity ``window`` on the static map ``obstacles`` / ``safe`` (``bool (h, w)``), without
+    recall: :class:`MapPrior`'s, in one call."""
+    return MapPrior(obstacles, safe).key(window, cell)
 
 
 class HazardWorld:
@@ -231,6 +297,12 @@ class HazardWorld:
         if self._shaping or self._home:
             self._zone, self._zone_dist = _padded_zone(gmap.obstacles.tobytes(),
                                                        gmap.safe.tobytes(), gmap.shape, p)
+        self._recall = bool(self.sensors.recall)
+        if self._recall:
+            self._recall_far = float(UNREACHABLE_DISTANCE * (w + h))
+            self._seen = np.zeros(static.size, np.uint8)  # padded cells seen wet this episode
+            self._recalled = self._zone  # the distances in force (the static ones until a
+            self._recall_dirty = False   # cell on a way home is seen wet)
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
         self.tick = 0
@@ -298,6 +370,11 @@ class HazardWorld:
         self.goal = goal
         if self.arrival[start[1], start[0]] <= 0:  # pragma: no cover - check_free refuses it
             raise ValueError(f"start {start} is flooded at tick 0")
+        if self._recall:
+            self._seen[:] = 0
+            self._recalled = self._zone
+            self._recall_dirty = False
+            self._observe()
 
     def flood_field(self, rng: np.random.Generator | None) -> np.ndarray:
         """This world's arrival field for one episode, ``int32 (h, w)``, drawn from ``rng`` as
@@ -396,6 +473,34 @@ class HazardWorld:
         if self.status == Status.RUNNING:
             self.status = _STATUS[core.status_after_tick(
                 core.RUNNING, self._code_flat[self._i] == HAZARD, t, self.max_steps)]
+        if self._recall:
+            self._observe()
+
+    def _observe(self) -> None:
+        """``sensors.recall``: the window of this tick into the memory of water
+        (:func:`hazard_sim.core.recall_observe`); the distances are recomputed when needed."""
+        r = self._y + self._pad - self._half
+        c = self._x + self._pad - self._half
+        win = self._code[r:r + self._n, c:c + self._n].tobytes()
+        if core.recall_observe(win, self._seen, self._recalled, r * self._W + c, self._W,
+                               self._n, self._recall_far):
+            self._recall_dirty = True
+
+    def _prior_zone(self):
+        """The distances the map prior reads: the static zone distances, or with
+        ``sensors.recall`` those without the water seen (:func:`hazard_sim.core.recall_distance`,
+        here on NumPy: :func:`~hazard_sim.gridgraph.bfs_distance` gives the same numbers), the
+        static ones again where the water seen cuts the robot off."""
+        if not self._recall:
+            return self._zone_dist
+        if self._recall_dirty:
+            p, (h, w) = self._pad, self.map.shape
+            seen = self._seen.reshape(self._static_code.shape)[p:p + h, p:p + w].astype(bool)
+            self._recalled = recall_zone(self.map.obstacles, self.map.safe, seen, p)
+            self._recall_dirty = False
+        if self._recalled[self._i] >= self._recall_far:
+            return self._zone_dist
+        return self._recalled
 
     def step(self, action: int) -> tuple[float, bool, bool]:
         """Move, then advance one tick. Returns ``(reward, terminated, truncated)``."""
@@ -438,7 +543,7 @@ class HazardWorld:
         if self._use_station:
             k += self.station.vector_bytes(self.tick)
         if self._home:
-            k += bytes(core.home_plan(win, self._zone_dist, r * self._W + c, self._W, self._n))
+            k += bytes(core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n))
         return k
 
     def home_plan(self) -> tuple[int, int]:
@@ -450,7 +555,7 @@ class HazardWorld:
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
         win = self._code[r:r + self._n, c:c + self._n].tobytes()
-        return core.home_plan(win, self._zone_dist, r * self._W + c, self._W, self._n)
+        return core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n)
 
     def hazard_mask(self) -> np.ndarray:
         """``bool (h, w)``: cells that are hazard now."""

@@ -55,7 +55,7 @@ from hazard_sim.floods import NEVER, disc_stencil
 from hazard_sim.grid import HAZARD as HAZARD_CODE
 from hazard_sim.sensors import HOME_LEVELS, ObservationStation
 from hazard_sim.values import env_flag
-from hazard_sim.world import ACTIONS
+from hazard_sim.world import ACTIONS, UNREACHABLE_DISTANCE
 
 numba: Any
 try:  # numba is a dependency (requirements.txt); the Python path still works without it
@@ -108,7 +108,7 @@ WORLD_SETTINGS: dict[str, tuple | None] = {
     **{"flood." + n: ANY for n in ("kind", "speed", "onset", "edge", "ping_rate", "max_radius",
                                    "spread")},
     **{"sensors." + n: ANY for n in ("window", "sonar_range", "regions", "forecast", "station",
-                                     "home")},
+                                     "home", "recall")},
     **{"rewards." + n: ANY for n in ("success", "failure", "step", "blocked", "timeout",
                                      "progress", "potential", "potential_gamma")},
     "max_steps": ANY,
@@ -446,6 +446,8 @@ class CellWorlds(NamedTuple):
     nA: int               # actions
     onset: int
     home: bool            # the map prior (hazard_sim.core.home_plan) ends the key
+    recall: bool          # the map prior remembers the water seen (hazard_sim.core.recall_*)
+    far: float            # what a cut-off cell's zone distance reads [moves]
 
 
 class Episodes(NamedTuple):
@@ -578,7 +580,8 @@ class WorldArrays:
             pad=int(v0.pad), n=int(v0.window), half=int(v0.half),
             use_station=bool(v0.use_station), kk=int(kk), forecast=int(v0.forecast),
             max_steps=int(v0.max_steps), nA=len(ACTIONS), onset=int(v0.onset),
-            home=bool(v0.home))
+            home=bool(v0.home), recall=bool(worlds[0].sensors.recall),
+            far=float(UNREACHABLE_DISTANCE * (w + h)))
 
     def _padded(self, field, fill=NEVER):
         p = self.pad
@@ -706,13 +709,14 @@ def _first_arrivals(field, region, out):
 
 @njit(cache=True)
 def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, use_station, kk,
-              forecast, wet, zone, home):
+              forecast, wet, zone, home, saf, rc, rst, far):
     """The observation key (``HazardWorld.key``) into ``buf``; its length. A cell reads hazard
     (2) once its arrival tick has come (water only enters free cells, code 0, so the code is
     ``static | 2``). Bit ``r`` of ``wet[0]`` / bit ``c`` of ``wet[1]``: whether window row ``r``
     / column ``c`` holds hazard (for the back-off keys' water directions). With ``home``, the
     map prior ends the key: :func:`hazard_sim.core.home_plan` of the window just written and
-    the map's padded ``zone`` distances."""
+    the map's padded ``zone`` distances; with recall (``rst[2]``) on distances without the water
+    seen so far (:func:`_recall`). Called once per tick, as ``HazardWorld`` observes."""
     r0 = i - half * W - half
     L = 0
     rows = np.uint64(0)
@@ -745,7 +749,10 @@ def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, us
             buf[L] = (1 if fa <= tick else 0) + (1 if fa <= tick + forecast else 0)
             L += 1
     if home:
-        a, g = _home_plan(buf, zone, r0, W, n)
+        zuse = zone
+        if rst[2]:
+            zuse = _recall(buf, static, saf, zone, rc, rst, i, r0, W, n, far)
+        a, g = _home_plan(buf, zuse, r0, W, n)
         buf[L] = a
         buf[L + 1] = g
         L += 2
@@ -801,6 +808,38 @@ def _home_plan(win, zone, z0, zs, n):
 
 
 _open_moves = njit(cache=True)(core.open_moves)  # the shield's open moves
+_recall_observe = njit(cache=True)(core.recall_observe)
+_recall_distance = njit(cache=True)(core.recall_distance)
+
+
+@njit(cache=True)
+def _recall_work(cw):
+    """:func:`_recall`'s memory and scratch (``rc``, ``rst``; one-element dummies without
+    recall)."""
+    P = cw.static.shape[1] if cw.recall else 1
+    rst = np.zeros(3, np.int64)
+    rst[2] = 1 if cw.recall else 0
+    return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64)), rst
+
+
+@njit(cache=True)
+def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
+    """``HazardWorld._observe`` then ``_prior_zone``: the window into the memory of water
+    (``rc[0]``: seen, one per padded cell), the distances without it (``rc[1]``) recomputed
+    when a newly seen cell was on a way home; the static ``zone`` until then and where the
+    robot (padded cell ``i``) is cut off. ``rst`` = [dirty, recomputed, on]; a new episode sets
+    ``rc[0]`` and ``rst[:2]`` to 0."""
+    seen = rc[0]
+    known = rc[1]
+    if _recall_observe(win, seen, known if rst[1] else zone, r0, W, n, far):
+        rst[0] = 1
+    if rst[0]:
+        _recall_distance(static, seen, saf, W, far, known, rc[2])
+        rst[0] = 0
+        rst[1] = 1
+    if rst[1] and known[i] < far:
+        return known
+    return zone
 
 
 @njit(cache=True)
@@ -1013,6 +1052,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
     st = np.zeros(6, np.int64)
     wet = np.zeros(2, np.uint64)
     sp = np.zeros(6, np.int64)
+    rc, rst = _recall_work(cw)
     onset = cw.onset
     n_ticks = max(0, max_steps - onset)  # E's Poisson draws: one per tick 1 .. max_steps
     look = forecast if use_station else 0  # the station reads arrivals up to tick + forecast
@@ -1045,8 +1085,13 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
         st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
         sta, allo, saf, zon, son = cw.static[m], cw.allowed[m], cw.safe[m], cw.zone[m], \
             cw.sonar[m]
+        if cw.recall:  # a new episode: nothing seen yet
+            rc[0][:] = 0
+            rst[0] = 0
+            rst[1] = 0
         klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
-                            use_station, kk, forecast, wet, zon, cw.home)
+                            use_station, kk, forecast, wet, zon, cw.home, saf, rc, rst,
+                            cw.far)
         _levels(kinds, kbuf, klen, n, wet)
         _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
         while True:
@@ -1063,7 +1108,8 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
             klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                 W, n, half, use_station, kk, forecast, wet, zon, cw.home)
+                                 W, n, half, use_station, kk, forecast, wet, zon, cw.home, saf,
+                                 rc, rst, cw.far)
             _levels(kinds, kbuf2, klen2, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2, kh2)
             # update
@@ -1166,6 +1212,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
     st = np.zeros(6, np.int64)
     wet = np.zeros(2, np.uint64)
     sp = np.zeros(6, np.int64)
+    rc, rst = _recall_work(cw)
     onset = cw.onset
     look = forecast if use_station else 0  # the station reads arrivals up to tick + forecast
     M = max(memory, 1)
@@ -1184,11 +1231,16 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
         st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
         sta, allo, saf, zon, son = cw.static[m], cw.allowed[m], cw.safe[m], cw.zone[m], \
             cw.sonar[m]
+        if cw.recall:  # a new episode: nothing seen yet
+            rc[0][:] = 0
+            rst[0] = 0
+            rst[1] = 0
         held = 0   # items in the memory ring
         head = 0   # oldest item
         while st[4] == RUNNING:
             klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                W, n, half, use_station, kk, forecast, wet, zon, cw.home)
+                                W, n, half, use_station, kk, forecast, wet, zon, cw.home, saf,
+                                rc, rst, cw.far)
             _levels(kinds, kbuf, klen, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
             _values(rows, present, nt, ids, nl, q_init, nA, q)

@@ -165,6 +165,7 @@ class Observation(BaseModel):
     forecast: _setting("forecast") = None  # type: ignore[valid-type]
     station: StrictBool = None  # type: ignore[assignment]
     home: StrictBool = None  # type: ignore[assignment]  # missing: no map prior (false)
+    recall: StrictBool = None  # type: ignore[assignment]  # missing: no memory of water (false)
 
     @model_validator(mode="after")
     def _complete(self):

@@ -12,7 +12,7 @@ In INSURANCE the node stops reading the flood (the sensors that failed), and act
 its Q-tables (``qtable`` parameter; empty = the shipped Insurance policy, trained once on
 generated training maps for every map, docs/insurance-transfer.md) over the key built from the
 proximity grid, sonar and station vector, plus, when the table's keys hold it, the map prior
-(the way home on its static map from its pose, ``hazard_sim.world.map_prior``), exactly as
+(the way home on its static map from its pose, ``hazard_sim.world.MapPrior``), exactly as
 ``HazardWorld.key()`` builds it.
 The observation's shape is not a parameter: it comes with every message (``ProximityGrid.size``,
 ``SonarRanges.max_range``, ``HazardRegions.regions_per_side`` / ``forecast_ticks``) and is checked
@@ -52,7 +52,7 @@ from hazard_sim.nodes.common import convert, params
 from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.common.runner import spin_node
 from hazard_sim.sensors import observation_key
-from hazard_sim.world import map_prior
+from hazard_sim.world import MapPrior
 
 from ..phases import Phase, PhaseMachine, Transition
 from ..policies import AStarPolicy, deployed_policy, deploys_shield
@@ -93,6 +93,11 @@ def uses_home(meta: dict) -> bool:
     """Whether the table's keys end in the map prior (``hazard_sim.core.home_plan``; files
     before the option do not)."""
     return bool(meta.get("observation", {}).get("home", False))
+
+
+def uses_recall(meta: dict) -> bool:
+    """Whether the table's map prior remembers the water seen (``sensors.recall``)."""
+    return bool(meta.get("observation", {}).get("recall", False))
 
 
 def tables_summary(meta: dict, path: str) -> str:
@@ -316,6 +321,8 @@ class AgentNode(Node):
         self._last_cmd = None
         self._mismatch = None
         self._checked = False
+        self._prior: MapPrior | None = None  # the map prior of this episode (its memory of water)
+        self._prior_tick = -1
         for name in PER_TICK:  # drop what an older episode (or a dead world) sent; pose and
             m = self.latest.get(name)  # flood carry no episode, but match by stamp (_same_tick)
             if m is not None and hasattr(m, "episode") and (
@@ -407,7 +414,35 @@ class AgentNode(Node):
                         f"{param})")
         return None
 
+    def _observe_prior(self) -> MapPrior | None:
+        """The episode's :class:`~hazard_sim.world.MapPrior`, this tick's window observed into
+        it once (every tick, in every phase: its memory of water, ``sensors.recall``, holds
+        what the proximity window showed, as the engine's does); None until the map, the safe
+        zone, and this tick's pose and proximity are in."""
+        if "map" not in self.latest or "safe_zone" not in self.latest or \
+                not self._same_tick("proximity", "pose"):
+            return None
+        t = self.tick
+        if t < 0:
+            return None
+        prox = self.latest["proximity"]
+        if self._prior is None:
+            self._prior = MapPrior(self._mask("map") == OBSTACLE, self._mask("safe_zone"),
+                                   recall=uses_recall(self.table_meta))
+        if self._prior_tick != t:
+            self._prior_tick = t
+            n = prox.size
+            self._prior.observe(np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n),
+                                self._pose_cell())
+        return self._prior
+
+    def _pose_cell(self) -> tuple[int, int]:
+        return convert.pose_cell(self.latest["pose"], self._mask("map").shape[0],
+                                 self.latest["map"].info.resolution)
+
     def _maybe_act(self) -> None:
+        if uses_home(self.table_meta):
+            self._observe_prior()
         phase = self.machine.phase
         t = self.tick
         if phase.terminal or t < 0 or t == self.acted_tick:
@@ -475,14 +510,12 @@ class AgentNode(Node):
                         "Insurance waits for the latched map and safe_zone: its Q-tables read "
                         "the map prior", throttle_duration_sec=THROTTLE)
                     return
-                if not self._same_tick("pose"):
+                prior = self._observe_prior()
+                if prior is None:
                     return
-                obst, safe = self._mask("map"), self._mask("safe_zone")
-                cell = convert.pose_cell(self.latest["pose"], obst.shape[0],
-                                         self.latest["map"].info.resolution)
                 n = prox.size
-                key += map_prior(obst, safe, np.frombuffer(bytes(prox.cells), np.uint8)
-                                 .reshape(n, n), cell)
+                key += prior.key(np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n),
+                                 self._pose_cell())
             self._command(self.learner_policy.act_key(key), t)
 
     def _command(self, action: int, tick: int) -> None:
