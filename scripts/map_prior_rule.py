@@ -7,6 +7,11 @@ draws as ``transfer score`` (``transfer.evaluate_maps``); one CSV row per cell.
 
     python scripts/map_prior_rule.py --split validation --windows 8 16 24 \\
         --out docs/insurance-transfer/validation-map-prior-rule.csv
+    python scripts/map_prior_rule.py --split validation --recall \\
+        --out docs/insurance-transfer/validation-map-prior-rule-recall.csv
+
+``--recall``: the map prior with its memory of water (the sensor setting ``recall``); without
+it, the static map's.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ def main(argv=None) -> int:
     ap.add_argument("--windows", type=int, nargs="+", default=[8])
     ap.add_argument("--maps", type=int, default=10)
     ap.add_argument("--pairs", type=int, default=20)
+    ap.add_argument("--recall", action="store_true", help="the map prior remembers the water seen")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     base = TransferConfig().scenario
@@ -53,10 +59,13 @@ def main(argv=None) -> int:
     for window in args.windows:
         for size, density, flood in CELLS:
             maps = map_set(args.split, size, density, args.maps)
-            sc = base.with_(window=window, size=size, density=density, flood_type=flood)
+            sc = base.with_(window=window, size=size, density=density, flood_type=flood,
+                            recall=args.recall)
             ev = evaluate_maps(MapPriorRule, sc, maps, pairs=args.pairs, seed=0, kernel=False)
             rows.append({"split": args.split, "window": window, "size": size, "density": density,
-                         "flood": flood, "method": "map-prior rule", "success_rate": round(ev.rate, 4),
+                         "flood": flood,
+                         "method": "map-prior rule" + (", recall" if args.recall else ""),
+                         "success_rate": round(ev.rate, 4),
                          "episodes": ev.episodes})
             print(f"window {window} {size} {density} {flood}: {ev.rate:.3f}", flush=True)
     if args.out:
