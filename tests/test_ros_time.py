@@ -8,6 +8,7 @@ test_ros_graph.py / test_ros_user.py."""
 import os
 import subprocess
 
+import numpy as np
 import pytest
 
 try:
@@ -377,3 +378,47 @@ def test_markers_show_robot_start_safe_zone_and_forecast_front(ctx):
         x, y = int(p.x), h - 1 - int(p.y)
         assert 0 < arrival[y, x] - station._front_tick <= station.station.forecast
     assert convert.front_marker(front.header, 1.0, arrival, 10**6, 8).markers[0].action == Marker.DELETE
+
+
+def test_the_agents_map_prior_survives_a_late_map_of_another_size(ctx):
+    """The agent keeps the map prior's memory of water per episode, from every tick's window. A
+    restarted world's map that arrives after its first pose (another size, the old pose off it)
+    starts the prior over instead of raising out of the callback (which would stop the node)."""
+    from std_msgs.msg import Header
+
+    from hazard_msgs.msg import ProximityGrid
+    from hazard_sim.nodes.common import convert
+    agent = AgentNode(context=ctx)
+    try:
+        assert agent.table_meta["observation"].get("recall") is True  # the shipped table
+        header = Header(frame_id="map")
+
+        def hold(size, cell, tick, wet=()):
+            obst = np.zeros((size, size), bool)
+            safe = np.zeros((size, size), bool)
+            safe[:, :2] = True
+            agent.latest.update(map=convert.occupancy(obst, header, 1.0),
+                                safe_zone=convert.occupancy(safe, header, 1.0))
+            for k in [k for k in agent.latest if k.endswith(("_mask", "_array"))]:
+                del agent.latest[k]
+            cells = np.zeros((8, 8), np.uint8)
+            for r, c in wet:
+                cells[r, c] = 2
+            agent.latest["flood_state"] = FloodState(tick=tick, run_id="r", episode=1)
+            agent.latest["proximity"] = ProximityGrid(size=8, cells=cells.tobytes(), tick=tick,
+                                                      episode=1)
+            pose = convert.cell_pose(cell, size, header, 1.0)
+            pose.header.stamp = agent.latest["flood_state"].header.stamp
+            agent.latest["pose"] = pose
+
+        agent.key = ("r", 1)
+        hold(32, (30, 20), 0, wet=[(0, 0)])
+        first = agent._observe_prior()
+        assert first is not None and first.seen.sum() == 1
+        hold(16, (30, 20), 1)  # the new map is 16x16: the old pose is off it
+        assert agent._observe_prior() is None  # skipped and said, not raised
+        hold(16, (10, 5), 2)
+        again = agent._observe_prior()
+        assert again is not None and again is not first and again.seen.sum() == 0
+    finally:
+        agent.destroy_node()

@@ -57,7 +57,8 @@ class SensorConfig:
             object.__setattr__(self, f.name, check(f.name, getattr(self, f.name), f"sensor {f.name}"))
         if self.recall and not self.home:
             raise ValueError("sensor recall is the map prior's memory of water: it needs home "
-                             "true (got recall true, home false)")
+                             "true (got recall true, home false; set recall false too, or home "
+                             "true)")
 
     @property
     def key_size(self) -> int:

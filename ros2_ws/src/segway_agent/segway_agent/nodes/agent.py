@@ -109,6 +109,7 @@ def tables_summary(meta: dict, path: str) -> str:
     return (f"Insurance policy: {meta['learner']} Q-tables from {path} ({meta.get('n_states', '?')} "
             f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station}"
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
+            + (", around the water seen this episode" if uses_recall(meta) else "")
             + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
@@ -135,6 +136,9 @@ class AgentNode(Node):
         self._last_cmd: MoveCommand | None = None
         self._mismatch: str | None = None
         self._checked = False  # the observation was checked against the tables this episode
+        self._prior: MapPrior | None = None  # the episode's map prior (reset per episode)
+        self._prior_tick = -1
+        self._prior_src: tuple[int, int] = (0, 0)
         self._replans = -1
         self._plan_empty = True
         self.name = self.get_fully_qualified_name()
@@ -224,6 +228,7 @@ class AgentNode(Node):
         if "qtable" in names:
             self.qtable_path, self.learner_policy, self.table_meta = self._new_tables
             self._mismatch = None
+            self._prior = None  # rebuilt with the new table's recall (its memory starts over)
             self._log_tables()
         elif "seed" in names:
             self.learner_policy.learner.rng.seed(names["seed"])
@@ -323,6 +328,7 @@ class AgentNode(Node):
         self._checked = False
         self._prior: MapPrior | None = None  # the map prior of this episode (its memory of water)
         self._prior_tick = -1
+        self._prior_src: tuple[int, int] = (0, 0)  # ids of the map / safe_zone messages it read
         for name in PER_TICK:  # drop what an older episode (or a dead world) sent; pose and
             m = self.latest.get(name)  # flood carry no episode, but match by stamp (_same_tick)
             if m is not None and hasattr(m, "episode") and (
@@ -418,7 +424,9 @@ class AgentNode(Node):
         """The episode's :class:`~hazard_sim.world.MapPrior`, this tick's window observed into
         it once (every tick, in every phase: its memory of water, ``sensors.recall``, holds
         what the proximity window showed, as the engine's does); None until the map, the safe
-        zone, and this tick's pose and proximity are in."""
+        zone, and this tick's pose and proximity are in. A new ``map`` or ``safe_zone`` message
+        with other content (a restarted world's, arriving late) starts it over; a pose off the
+        map or a window of another size is logged and skipped, never raised out of a callback."""
         if "map" not in self.latest or "safe_zone" not in self.latest or \
                 not self._same_tick("proximity", "pose"):
             return None
@@ -426,14 +434,27 @@ class AgentNode(Node):
         if t < 0:
             return None
         prox = self.latest["proximity"]
+        obst, safe = self._mask("map") == OBSTACLE, self._mask("safe_zone")
+        src = (id(self.latest["map"]), id(self.latest["safe_zone"]))
+        p = self._prior
+        if p is not None and src != self._prior_src:
+            same = p.obstacles.shape == obst.shape and np.array_equal(p.obstacles, obst) \
+                and np.array_equal(p.safe, safe)
+            if not same:
+                self._prior = None  # another map: what was seen on the old one says nothing
         if self._prior is None:
-            self._prior = MapPrior(self._mask("map") == OBSTACLE, self._mask("safe_zone"),
-                                   recall=uses_recall(self.table_meta))
-        if self._prior_tick != t:
-            self._prior_tick = t
-            n = prox.size
-            self._prior.observe(np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n),
-                                self._pose_cell())
+            self._prior = MapPrior(obst, safe, recall=uses_recall(self.table_meta))
+        self._prior_src = src
+        n = prox.size
+        window = np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n)
+        try:
+            if self._prior_tick != t:
+                self._prior.observe(window, self._pose_cell())
+                self._prior_tick = t
+        except ValueError as exc:
+            self.get_logger().warning(f"map prior skipped at tick {t}: {exc}",
+                                      throttle_duration_sec=THROTTLE)
+            return None
         return self._prior
 
     def _pose_cell(self) -> tuple[int, int]:
@@ -514,8 +535,14 @@ class AgentNode(Node):
                 if prior is None:
                     return
                 n = prox.size
-                key += prior.key(np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n),
-                                 self._pose_cell())
+                try:
+                    key += prior.key(np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n),
+                                     self._pose_cell())
+                except ValueError as exc:  # a pose off the map, a window of another size
+                    self.get_logger().warning(f"map prior skipped at tick {t}: {exc}; Insurance "
+                                              f"stays put", throttle_duration_sec=THROTTLE)
+                    self._command(MoveCommand.STAY, t)
+                    return
             self._command(self.learner_policy.act_key(key), t)
 
     def _command(self, action: int, tick: int) -> None:

@@ -68,9 +68,13 @@ class StopFlag:
         self.bound = bound
 
     def __call__(self, signum=None, frame=None) -> None:
-        if not self.stopping and self.bound is not None:
-            exit_after(self.bound, 0)
-        self.stopping = True
+        first = not self.stopping
+        self.stopping = True  # first: the request stands whatever arming the watchdog does
+        if first and self.bound is not None:
+            try:
+                exit_after(self.bound, 0)
+            except (OSError, ValueError, AttributeError):  # no usable stderr: no watchdog
+                pass
 
     def install(self) -> "StopFlag":
         signal.signal(signal.SIGINT, self)
