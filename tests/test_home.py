@@ -376,3 +376,29 @@ def test_recall_needs_the_map_prior():
         SensorConfig(recall=True)
     assert "recall" not in SensorConfig(home=True).to_dict()  # files before it stay as they were
     assert SensorConfig(home=True, recall=True).to_dict()["recall"] is True
+
+
+def test_progress_on_the_prior_is_progress_without_recall_and_differs_with_it():
+    """reward_progress_prior reads the distances the map prior reads: the static ones without
+    recall (then it equals reward_progress step for step), the ones without the water seen with
+    it (then a detour round seen water earns what the static distance would charge)."""
+    bm = map_set_map("validation", 64, "dense", 0)
+
+    def rewards(recall, **rw):
+        sc = Scenario(size=64, density="dense", flood_type="A", home=True, recall=recall,
+                      reward_failure=-0.5, **rw)
+        w = build.world(sc, bm.map)
+        out = []
+        for ep in range(4):
+            w.reset(ep, start=tuple(int(v) for v in bm.pairs[ep][:2]))
+            while not w.done:
+                a = w.key()[-2]
+                out.append(w.step(6 if a == core.NO_WAY else a)[0])
+        return out
+
+    static = rewards(False, reward_progress=0.1)
+    assert rewards(False, reward_progress=0.0, reward_progress_prior=0.1) == static
+    # with recall: the same moves (rewards change no key), other progress once water is seen
+    on_d = rewards(True, reward_progress=0.1)
+    on_p = rewards(True, reward_progress=0.0, reward_progress_prior=0.1)
+    assert len(on_d) == len(on_p) and on_d != on_p

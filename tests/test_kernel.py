@@ -110,6 +110,11 @@ VARIANTS = {
     "home+compass with recall (the memory of water), dense maps, flood A": dict(
         scenario=dict(home=True, recall=True, density="dense"),
         learner=dict(backoff="home+compass")),
+    "home+compass with recall, progress on the prior's distances, dense, flood A": dict(
+        scenario=dict(home=True, recall=True, density="dense", reward_progress=0.0,
+                      reward_progress_prior=0.1), learner=dict(backoff="home+compass")),
+    "progress on the prior's distances without the prior (the static ones), flood D": dict(
+        scenario=dict(flood_type="D", reward_progress=0.01, reward_progress_prior=0.05)),
     "home+near with recall, flood E": dict(
         scenario=dict(home=True, recall=True, flood_type="E", ping_rate=0.3),
         learner=dict(backoff="home+near")),

@@ -33,6 +33,7 @@ class RewardTerms(NamedTuple):
     blocked: float
     timeout: float
     progress: float
+    progress_prior: float
     potential: float
     potential_gamma: float
 
@@ -101,15 +102,20 @@ def status_after_tick(status: int, flooded, tick: int, max_steps: int) -> int:
     return status
 
 
-def reward(rw: RewardTerms, status: int, blocked, shaping, d0: float, d1: float) -> float:
+def reward(rw: RewardTerms, status: int, blocked, shaping, d0: float, d1: float,
+           p0: float = 0.0, p1: float = 0.0) -> float:
     """The reward of one step (``hazard_sim.world`` module docstring): the event's reward,
     ``step`` (+ ``blocked``, + ``timeout``) on a non-terminal step, plus the progress term
-    ``progress * (d0 - d1)`` and the potential term ``potential * (d0 - gamma_p * d1)``
-    (``d1`` read as 0 at success and failure), ``d0`` / ``d1`` the zone distance [moves]
-    before and after the step, read only when ``shaping``."""
+    ``progress * (d0 - d1)``, the prior's progress term ``progress_prior * (p0 - p1)`` and the
+    potential term ``potential * (d0 - gamma_p * d1)`` (``d1`` read as 0 at success and
+    failure), ``d0`` / ``d1`` the static zone distance [moves] before and after the step,
+    ``p0`` / ``p1`` the distance the map prior read before the step (:func:`recall_distance`
+    with recall, else the static one) at the two cells; read only when ``shaping``."""
     sh = 0.0
     if shaping:
         sh = rw.progress * (d0 - d1)
+        if rw.progress_prior != 0.0:
+            sh += rw.progress_prior * (p0 - p1)
         if rw.potential != 0.0:  # gamma * Phi(s') - Phi(s), Phi = -w d, Phi(terminal) = 0
             end = status == SUCCEEDED or status == FAILED
             sh += rw.potential * (d0 - (0.0 if end else rw.potential_gamma * d1))

@@ -38,7 +38,7 @@ EDGES = ("right", "left", "top", "bottom")
 MAP_EDGES = ("west", "east", "north", "south")  # a map file's safe and start bands
 # settings added after results were cached: left out of to_dict() at their defaults, so a
 # configuration's record (and every cached result's signature) stays what it was
-LATER_SETTINGS = ("safe_edge", "start_edge", "home", "recall")
+LATER_SETTINGS = ("safe_edge", "start_edge", "home", "recall", "reward_progress_prior")
 SPREADS = ("euclidean", "geodesic")
 DENSITY_NAMES = ("sparse", "dense")
 GROUPS = ("map", "flood", "sensors", "episode", "rewards")
@@ -242,6 +242,11 @@ class Scenario:
                                 "distance to the safe zone, which the robot does not observe; NOT "
                                 "potential-based when gamma < 1 (0 = the report's sparse reward)",
                                 "rewards", "1/cell", -1e6, 1e6)
+    reward_progress_prior: float = _s(0.0, "progress reward w * (p(s) - p(s')) per step, p = the "
+                                      "distance to the safe zone the map prior reads (the static "
+                                      "one, or with recall the one without the water seen, "
+                                      "hazard_sim.core.recall_distance); as reward_progress, "
+                                      "training only (0 = off)", "rewards", "1/cell", -1e6, 1e6)
     reward_potential: float = _s(0.0, "potential-based shaping weight w (Ng et al. 1999): "
                                  "gamma * Phi(s') - Phi(s) per step with Phi = -w * d and Phi = 0 "
                                  "at terminal states; leaves the optimal policy unchanged (0 = off)",

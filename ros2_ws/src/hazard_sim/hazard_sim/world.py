@@ -34,6 +34,13 @@ be unchanged. The undiscounted terms of a path sum to ``progress * (d(start) - d
 discounted return a learner maximises weights early progress more than late, and a death next
 to the safe zone keeps the progress it earned, so the term changes what is optimal.
 
+``progress_prior`` (default 0) is the same term on the distance the map prior reads
+(``sensors.home``): ``progress_prior * (p(s) - p(s'))``, ``p`` the static ``d``, or with
+``sensors.recall`` the distance with the water seen so far closed
+(:func:`hazard_sim.core.recall_distance`; ``d`` again where that cuts the agent off), both
+read on the distances in force before the step. A detour round water the robot has seen then
+earns progress instead of costing it.
+
 ``potential`` (default 0) is the true potential-based shaping: ``potential_gamma * Phi(s') -
 Phi(s)`` with ``Phi(s) = -potential * d(s)`` and ``Phi = 0`` at terminal states (success and
 failure; a timeout is not terminal and bootstraps). Set ``potential_gamma`` to the learner's
@@ -88,6 +95,7 @@ class Rewards:
     blocked: float = _reward_default("blocked")
     timeout: float = _reward_default("timeout")
     progress: float = _reward_default("progress")
+    progress_prior: float = _reward_default("progress_prior")
     potential: float = _reward_default("potential")
     potential_gamma: float = _reward_default("potential_gamma")
 
@@ -99,7 +107,7 @@ class Rewards:
     @property
     def bounded(self) -> bool:
         """True when every reward the world can give lies in [0, 1]."""
-        return self.progress == 0 and self.potential == 0 and all(
+        return self.progress == 0 and self.progress_prior == 0 and self.potential == 0 and all(
             0.0 <= getattr(self, n) <= 1.0 for n in ("success", "failure", "step", "blocked", "timeout"))
 
     def to_dict(self) -> dict:
@@ -292,7 +300,8 @@ class HazardWorld:
         self._use_station = self.sensors.station
         self._start_cells = self._default_start_cells()
         self._zone_dist: list[float] | None = None
-        self._shaping = bool(self.rewards.progress or self.rewards.potential)
+        self._shaping = bool(self.rewards.progress or self.rewards.potential
+                             or self.rewards.progress_prior)
         self._home = bool(self.sensors.home)
         if self._shaping or self._home:
             self._zone, self._zone_dist = _padded_zone(gmap.obstacles.tobytes(),
@@ -505,14 +514,19 @@ class HazardWorld:
     def step(self, action: int) -> tuple[float, bool, bool]:
         """Move, then advance one tick. Returns ``(reward, terminated, truncated)``."""
         i0 = self._i
+        # the distances the map prior reads now, before the move (progress_prior's)
+        zp = self._prior_zone() if self._terms.progress_prior != 0.0 else None
         self.move(action)
         self.advance()
         st = self.status
         zd = self._zone_dist
         if not self._shaping or zd is None:
             r = core.reward(self._terms, st, self.blocked_last, False, 0.0, 0.0)
-        else:
+        elif zp is None:
             r = core.reward(self._terms, st, self.blocked_last, True, zd[i0], zd[self._i])
+        else:
+            r = core.reward(self._terms, st, self.blocked_last, True, zd[i0], zd[self._i],
+                            zp[i0], zp[self._i])
         return r, st == Status.SUCCEEDED or st == Status.FAILED, st == Status.TIMED_OUT
 
     # --- sensors -----------------------------------------------------------------------------

@@ -195,7 +195,7 @@ def _episodes(cw, fields, field_of, starts, goals, safe, zone, forecast, use_goa
                         counts[1] += 1
                         a = _best_effort(sta, fld, tick, safe, zone, forecast, ax, ay, rng,
                                          cands)
-            K._step(cw, sta_p, allo, saf, field, zon_p, st, a)
+            K._step(cw, sta_p, allo, saf, field, zon_p, zon_p, st, a)
         out_status[ep] = st[4]
         out_ticks[ep] = st[3]
 
@@ -212,7 +212,7 @@ def _random_episodes(cw, fields, field_of, starts, rng, n_actions, out_status, o
         st[0] = (y + pad) * W + x + pad
         st[1], st[2], st[3], st[4], st[5] = x, y, 0, RUNNING, 0
         while st[4] == RUNNING:
-            K._step(cw, sta_p, allo, saf, field, zon_p, st, rng.integers(0, n_actions))
+            K._step(cw, sta_p, allo, saf, field, zon_p, zon_p, st, rng.integers(0, n_actions))
         out_status[ep] = st[4]
         out_ticks[ep] = st[3]
 

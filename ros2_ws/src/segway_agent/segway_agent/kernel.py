@@ -110,7 +110,8 @@ WORLD_SETTINGS: dict[str, tuple | None] = {
     **{"sensors." + n: ANY for n in ("window", "sonar_range", "regions", "forecast", "station",
                                      "home", "recall")},
     **{"rewards." + n: ANY for n in ("success", "failure", "step", "blocked", "timeout",
-                                     "progress", "potential", "potential_gamma")},
+                                     "progress", "progress_prior", "potential",
+                                     "potential_gamma")},
     "max_steps": ANY,
 }
 LEARNER_SETTINGS: dict[str, tuple | None] = {
@@ -817,7 +818,7 @@ def _recall_work(cw):
     """:func:`_recall`'s memory and scratch (``rc``, ``rst``; one-element dummies without
     recall)."""
     P = cw.static.shape[1] if cw.recall else 1
-    rst = np.zeros(3, np.int64)
+    rst = np.zeros(4, np.int64)
     rst[2] = 1 if cw.recall else 0
     return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64)), rst
 
@@ -827,8 +828,8 @@ def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
     """``HazardWorld._observe`` then ``_prior_zone``: the window into the memory of water
     (``rc[0]``: seen, one per padded cell), the distances without it (``rc[1]``) recomputed
     when a newly seen cell was on a way home; the static ``zone`` until then and where the
-    robot (padded cell ``i``) is cut off. ``rst`` = [dirty, recomputed, on]; a new episode sets
-    ``rc[0]`` and ``rst[:2]`` to 0."""
+    robot (padded cell ``i``) is cut off. ``rst`` = [dirty, recomputed, on, whether the key
+    read ``rc[1]``]; a new episode sets ``rc[0]`` and ``rst[:2]`` to 0."""
     seen = rc[0]
     known = rc[1]
     if _recall_observe(win, seen, known if rst[1] else zone, r0, W, n, far):
@@ -838,7 +839,9 @@ def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
         rst[0] = 0
         rst[1] = 1
     if rst[1] and known[i] < far:
+        rst[3] = 1
         return known
+    rst[3] = 0
     return zone
 
 
@@ -987,9 +990,10 @@ _reward = njit(cache=True)(core.reward)
 
 
 @njit(cache=True)
-def _step(cw, sta, allo, saf, field, zon, st, a):
+def _step(cw, sta, allo, saf, field, zon, zpr, st, a):
     """``HazardWorld.step`` on map arrays ``sta`` (codes), ``allo`` (moves), ``saf`` (safe),
-    ``zon`` (zone distance) and the episode's arrival ``field``: move, advance a tick, reward,
+    ``zon`` (zone distance), ``zpr`` (the distances the map prior read before the step: ``zon``
+    without recall) and the episode's arrival ``field``: move, advance a tick, reward,
     with :mod:`hazard_sim.core`'s functions. ``st`` = [i, x, y, tick, status, blocked].
     Returns the reward."""
     i0 = st[0]
@@ -1009,8 +1013,8 @@ def _step(cw, sta, allo, saf, field, zon, st, a):
     status = _status_after_tick(status, field[i] <= tick, tick, cw.max_steps)
     st[4] = status
     if cw.shaping:
-        return _reward(cw.rewards, status, blocked, True, zon[i0], zon[i])
-    return _reward(cw.rewards, status, blocked, False, 0.0, 0.0)
+        return _reward(cw.rewards, status, blocked, True, zon[i0], zon[i], zpr[i0], zpr[i])
+    return _reward(cw.rewards, status, blocked, False, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -1101,7 +1105,8 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             else:
                 _values(rows, present, nt, ids, nl, q_init, nA, q)
                 a = _argmax(q, nA, mt)
-            r = _step(cw, sta, allo, saf, field, zon, st, a)
+            # progress_prior reads the distances the map prior read at s (core.reward)
+            r = _step(cw, sta, allo, saf, field, zon, rc[1] if rst[3] else zon, st, a)
             if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
                 _stamp_until(cw, st[3] + 1 + look, sp, ecounts, ecells, field, first)
             status = st[4]
@@ -1302,7 +1307,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
                     mem_keys[slot, j] = kbuf[0, j]
                 mem_len[slot] = L
                 mem_act[slot] = a
-            _step(cw, sta, allo, saf, field, zon, st, a)
+            _step(cw, sta, allo, saf, field, zon, zon, st, a)
             if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
                 _stamp_until(cw, st[3] + 1 + look, sp, ev.counts, ev.cells, field, first)
         if stamp:
