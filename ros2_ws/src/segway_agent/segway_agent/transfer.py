@@ -79,10 +79,11 @@ class TransferConfig:
     learner_config: LearnerConfig = LearnerConfig(
         backoff="home+compass", epsilon=EpsilonSchedule(decay=0.99991))
     # the map prior (home) in the key: the robot keeps its map and pose when its sensors fail,
-    # and remembers the water its window showed (recall); progress 0.1 per cell (chosen with
-    # recall on validation maps, docs/insurance-transfer.md)
-    scenario: Scenario = Scenario(reward_failure=-0.5, reward_progress=0.1, home=True,
-                                  recall=True)
+    # and remembers the water its window showed (recall); the progress reward is measured on
+    # the distances that prior reads, 0.1 per cell (chosen on validation maps,
+    # docs/insurance-transfer.md)
+    scenario: Scenario = Scenario(reward_failure=-0.5, reward_progress=0.0,
+                                  reward_progress_prior=0.1, home=True, recall=True)
     deploy_levels: tuple = (1, 2)
     shield: bool = True  # deployed with the safety shield (policies.LearnedPolicy)
     seed: int = runs.SEED.default
