@@ -710,14 +710,12 @@ def _first_arrivals(field, region, out):
 
 @njit(cache=True)
 def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, use_station, kk,
-              forecast, wet, zone, home, saf, rc, rst, far):
-    """The observation key (``HazardWorld.key``) into ``buf``; its length. A cell reads hazard
-    (2) once its arrival tick has come (water only enters free cells, code 0, so the code is
-    ``static | 2``). Bit ``r`` of ``wet[0]`` / bit ``c`` of ``wet[1]``: whether window row ``r``
-    / column ``c`` holds hazard (for the back-off keys' water directions). With ``home``, the
-    map prior ends the key: :func:`hazard_sim.core.home_plan` of the window just written and
-    the map's padded ``zone`` distances; with recall (``rst[2]``) on distances without the water
-    seen so far (:func:`_recall`). Called once per tick, as ``HazardWorld`` observes."""
+              forecast, wet):
+    """The observation key (``HazardWorld.key``) into ``buf``, but for the map prior
+    (:func:`_add_home`); its length. A cell reads hazard (2) once its arrival tick has come
+    (water only enters free cells, code 0, so the code is ``static | 2``). Bit ``r`` of
+    ``wet[0]`` / bit ``c`` of ``wet[1]``: whether window row ``r`` / column ``c`` holds hazard
+    (for the back-off keys' water directions)."""
     r0 = i - half * W - half
     L = 0
     rows = np.uint64(0)
@@ -749,15 +747,24 @@ def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, us
             fa = first[g]
             buf[L] = (1 if fa <= tick else 0) + (1 if fa <= tick + forecast else 0)
             L += 1
-    if home:
-        zuse = zone
-        if rst[2]:
-            zuse = _recall(buf, static, saf, zone, rc, rst, i, r0, W, n, far)
-        a, g = _home_plan(buf, zuse, r0, W, n)
-        buf[L] = a
-        buf[L + 1] = g
-        L += 2
     return L
+
+
+@njit(cache=True)
+def _add_home(buf, L, static, saf, zone, rc, rst, i, W, n, half, far):
+    """With ``home``, the map prior ends the key (``buf[:L]``, its window first, as
+    :func:`_make_key` wrote it): :func:`hazard_sim.core.home_plan` of that window on the map's
+    padded ``zone`` distances, or with recall (``rst[2]``) on the distances without the water
+    seen so far (:func:`_recall`; called once per tick, as ``HazardWorld`` observes). Returns
+    the key's length."""
+    r0 = i - half * W - half
+    zuse = zone
+    if rst[2]:
+        zuse = _recall(buf, static, saf, zone, rc, rst, i, r0, W, n, far)
+    a, g = _home_plan(buf, zuse, r0, W, n)
+    buf[L] = a
+    buf[L + 1] = g
+    return L + 2
 
 
 @njit(cache=True)
@@ -1013,7 +1020,9 @@ def _step(cw, sta, allo, saf, field, zon, zpr, st, a):
     status = _status_after_tick(status, field[i] <= tick, tick, cw.max_steps)
     st[4] = status
     if cw.shaping:
-        return _reward(cw.rewards, status, blocked, True, zon[i0], zon[i], zpr[i0], zpr[i])
+        if cw.rewards.progress_prior != 0.0:
+            return _reward(cw.rewards, status, blocked, True, zon[i0], zon[i], zpr[i0], zpr[i])
+        return _reward(cw.rewards, status, blocked, True, zon[i0], zon[i], 0.0, 0.0)
     return _reward(cw.rewards, status, blocked, False, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -1094,8 +1103,10 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             rst[0] = 0
             rst[1] = 0
         klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
-                            use_station, kk, forecast, wet, zon, cw.home, saf, rc, rst,
-                            cw.far)
+                            use_station, kk, forecast, wet)
+        if cw.home:
+            klen[0] = _add_home(kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0], W, n, half,
+                                cw.far)
         _levels(kinds, kbuf, klen, n, wet)
         _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
         while True:
@@ -1106,15 +1117,20 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
                 _values(rows, present, nt, ids, nl, q_init, nA, q)
                 a = _argmax(q, nA, mt)
             # progress_prior reads the distances the map prior read at s (core.reward)
-            r = _step(cw, sta, allo, saf, field, zon, rc[1] if rst[3] else zon, st, a)
+            if cw.recall and rst[3]:
+                r = _step(cw, sta, allo, saf, field, zon, rc[1], st, a)
+            else:
+                r = _step(cw, sta, allo, saf, field, zon, zon, st, a)
             if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
                 _stamp_until(cw, st[3] + 1 + look, sp, ecounts, ecells, field, first)
             status = st[4]
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
             klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                 W, n, half, use_station, kk, forecast, wet, zon, cw.home, saf,
-                                 rc, rst, cw.far)
+                                 W, n, half, use_station, kk, forecast, wet)
+            if cw.home:
+                klen2[0] = _add_home(kbuf2[0], klen2[0], sta, saf, zon, rc, rst, st[0], W, n,
+                                     half, cw.far)
             _levels(kinds, kbuf2, klen2, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2, kh2)
             # update
@@ -1244,8 +1260,10 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
         head = 0   # oldest item
         while st[4] == RUNNING:
             klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                W, n, half, use_station, kk, forecast, wet, zon, cw.home, saf,
-                                rc, rst, cw.far)
+                                W, n, half, use_station, kk, forecast, wet)
+            if cw.home:
+                klen[0] = _add_home(kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0], W, n, half,
+                                    cw.far)
             _levels(kinds, kbuf, klen, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
             _values(rows, present, nt, ids, nl, q_init, nA, q)
