@@ -39,7 +39,10 @@ to the safe zone keeps the progress it earned, so the term changes what is optim
 ``sensors.recall`` the distance with the water seen so far closed
 (:func:`hazard_sim.core.recall_distance`; ``d`` again where that cuts the agent off), both
 read on the distances in force before the step. A detour round water the robot has seen then
-earns progress instead of costing it.
+earns progress instead of costing it. A step onto a cell seen wet (always a failure: water
+never recedes) reads ``p(s')`` as far away, ``4 * (width + height)``, so it also costs
+``progress_prior * (far - p(s))``: a penalty for walking into known water that grows with the
+map.
 
 ``potential`` (default 0) is the true potential-based shaping: ``potential_gamma * Phi(s') -
 Phi(s)`` with ``Phi(s) = -potential * d(s)`` and ``Phi = 0`` at terminal states (success and
