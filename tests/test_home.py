@@ -338,7 +338,7 @@ def test_recall_distance_is_the_numpy_field_with_the_seen_cells_closed():
             seen_pad = np.zeros((v.height + 2 * p, v.W), np.uint8)
             seen_pad[p:p + v.height, p:p + v.width] = seen
             out = np.empty(len(v.static))
-            core.recall_distance(v.static, seen_pad.ravel(), v.safe, v.W, w._recall_far, out,
+            core.recall_distance(v.static, seen_pad.ravel(), v.safe, v.W, w._prior._far, out,
                                  np.empty(len(v.static), np.int64))
             ref = recall_zone(bm.map.obstacles, bm.map.safe, seen, p)
             assert np.array_equal(out, ref)
@@ -367,7 +367,7 @@ def test_recall_remembers_water_out_of_view_and_the_agents_map_prior_agrees():
             w.step(6 if k[-2] == core.NO_WAY else k[-2])
             mp.observe(w.proximity(), w.agent)
             steps += 1
-        assert mp.seen.sum() == w._seen.sum()
+        assert mp.seen.sum() == w._prior.seen.sum()
     assert steps > 200 and differs > 0
 
 

@@ -177,48 +177,67 @@ def recall_zone(obstacles: np.ndarray, safe: np.ndarray, seen: np.ndarray, pad: 
 
 
 class MapPrior:
-    """The map prior's two key bytes (:func:`hazard_sim.core.home_plan`) from what a ROS agent
-    holds, its map, safe zone, pose and proximity messages, instead of a world: what
-    :meth:`HazardWorld.key` appends with ``sensors.home``. With ``recall``, call
-    :meth:`observe` with every tick's window (the memory of water, as ``HazardWorld`` keeps
-    it); a new episode needs a new ``MapPrior``. ``obstacles`` / ``safe``: ``bool (h, w)``;
-    windows are ``uint8 (n, n)`` codes with the robot at ``[n//2, n//2]``; cells ``(x, y)``."""
+    """The map prior's two key bytes (:func:`hazard_sim.core.home_plan`) and the distances it
+    reads, from a static map, the robot's cell and its proximity windows: what
+    :meth:`HazardWorld.key` appends with ``sensors.home`` (the world holds one), and what a ROS
+    agent builds from its map, safe zone, pose and proximity messages. With ``recall``, call
+    :meth:`observe` with every tick's window (the memory of water); :meth:`clear` (or a new
+    ``MapPrior``) starts an episode. ``obstacles`` / ``safe``: ``bool (h, w)``; windows are
+    ``uint8 (n, n)`` codes with the robot at ``[n//2, n//2]``; cells ``(x, y)``. ``window``: the
+    side ``n`` if known now, else taken from the first window."""
 
-    def __init__(self, obstacles: np.ndarray, safe: np.ndarray, recall: bool = False) -> None:
+    def __init__(self, obstacles: np.ndarray, safe: np.ndarray, recall: bool = False,
+                 window: int | None = None) -> None:
         self.obstacles, self.safe = np.asarray(obstacles, bool), np.asarray(safe, bool)
         if self.obstacles.shape != self.safe.shape or self.obstacles.ndim != 2:
             raise ValueError(f"map_prior: equal 2-D map layers, got obstacles "
                              f"{self.obstacles.shape}, safe {self.safe.shape}")
         self.recall = bool(recall)
         self._n: int | None = None
-        self._dirty = False
-        self._zone: np.ndarray = np.zeros(0)  # the distances in force (set on the first window)
+        if window is not None:
+            self._setup(int(window))
+
+    def _setup(self, n: int) -> None:
+        h, w = self.obstacles.shape
+        self._n, self._pad = n, n + 1  # the world's padding
+        self._W = w + 2 * self._pad
+        self._far = float(UNREACHABLE_DISTANCE * (w + h))
+        self._static, self._list = _padded_zone(self.obstacles.tobytes(), self.safe.tobytes(),
+                                                (h, w), self._pad)
+        self._seen_pad = np.zeros((h + 2 * self._pad) * self._W, np.uint8)
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the water seen: a new episode."""
+        if self._n is not None:
+            self._seen_pad[:] = 0
+            self._zone = self._static  # the distances in force: the static ones until a cell on
+            self._dirty = False        # a way home is seen wet
 
     def _frame(self, window, cell):
         window = np.asarray(window, np.uint8)
         n = window.shape[0]
         if window.shape != (n, n) or (self._n is not None and n != self._n):
             raise ValueError(f"map_prior: a square window of one side, got {window.shape}")
+        x, y = self._cell(cell)
+        if self._n is None:
+            self._setup(n)
+        return window, n, y + self._pad - n // 2, x + self._pad - n // 2
+
+    def _cell(self, cell) -> tuple[int, int]:
         h, w = self.obstacles.shape
         x, y = (int(v) for v in cell)
         if not (0 <= x < w and 0 <= y < h):
             raise ValueError(f"map_prior: cell {(x, y)} is off the {w}x{h} map")
-        if self._n is None:
-            self._n, self._pad = n, n + 1  # the world's padding
-            self._W = w + 2 * self._pad
-            self._far = float(UNREACHABLE_DISTANCE * (w + h))
-            self._static, self._list = _padded_zone(self.obstacles.tobytes(), self.safe.tobytes(),
-                                                    (h, w), self._pad)
-            self._zone = self._static
-            self._seen_pad = np.zeros((h + 2 * self._pad) * self._W, np.uint8)
-        r, c = y + self._pad - n // 2, x + self._pad - n // 2
-        return window, n, r, c, x, y
+        return x, y
 
     def observe(self, window, cell) -> None:
-        """This tick's window at ``cell`` into the memory of water (nothing without recall)."""
+        """This tick's window at ``cell`` into the memory of water
+        (:func:`hazard_sim.core.recall_observe`; nothing without recall). The distances are
+        recomputed when next read, and only if a newly seen cell lay on a way home."""
         if not self.recall:
             return
-        window, n, r, c, _, _ = self._frame(window, cell)
+        window, n, r, c = self._frame(window, cell)
         if core.recall_observe(window.tobytes(), self._seen_pad, self._zone, r * self._W + c,
                                self._W, n, self._far):
             self._dirty = True
@@ -232,18 +251,30 @@ class MapPrior:
         p = self._pad
         return self._seen_pad.reshape(h + 2 * p, self._W)[p:p + h, p:p + w].astype(bool)
 
+    def distances(self, cell):
+        """The padded distances [moves] to the safe zone the prior reads at ``cell``: the static
+        ones, or with recall those without the water seen (:func:`recall_zone`, the numbers of
+        :func:`hazard_sim.core.recall_distance`), the static ones again where the water seen
+        cuts ``cell`` off. Needs the window side (``window=`` or a first window)."""
+        if self._n is None:
+            raise ValueError("map_prior: the window side is not known yet (pass window= or "
+                             "observe a window first)")
+        if not self.recall:
+            return self._list
+        if self._dirty:
+            self._zone = recall_zone(self.obstacles, self.safe, self.seen, self._pad)
+            self._dirty = False
+        x, y = self._cell(cell)
+        if self._zone is self._static or self._zone[(y + self._pad) * self._W + x + self._pad] \
+                >= self._far:
+            return self._list  # the same numbers as a list, which home_plan reads faster
+        return self._zone
+
     def key(self, window, cell) -> bytes:
         """The two bytes at ``cell`` seeing ``window`` (observe the window first with recall)."""
-        window, n, r, c, x, y = self._frame(window, cell)
-        zone = self._list
-        if self.recall:
-            if self._dirty:
-                self._zone = recall_zone(self.obstacles, self.safe, self.seen, self._pad)
-                self._dirty = False
-            i = (y + self._pad) * self._W + x + self._pad
-            if self._zone is not self._static and self._zone[i] < self._far:
-                zone = self._zone
-        return bytes(core.home_plan(window.tobytes(), zone, r * self._W + c, self._W, n))
+        window, n, r, c = self._frame(window, cell)
+        return bytes(core.home_plan(window.tobytes(), self.distances(cell), r * self._W + c,
+                                    self._W, n))
 
 
 def map_prior(obstacles: np.ndarray, safe: np.ndarray, window: np.ndarray, cell) -> bytes:
@@ -309,12 +340,9 @@ class HazardWorld:
         if self._shaping or self._home:
             self._zone, self._zone_dist = _padded_zone(gmap.obstacles.tobytes(),
                                                        gmap.safe.tobytes(), gmap.shape, p)
-        self._recall = bool(self.sensors.recall)
-        if self._recall:
-            self._recall_far = float(UNREACHABLE_DISTANCE * (w + h))
-            self._seen = np.zeros(static.size, np.uint8)  # padded cells seen wet this episode
-            self._recalled = self._zone  # the distances in force (the static ones until a
-            self._recall_dirty = False   # cell on a way home is seen wet)
+        # the map prior and its memory of water (sensors.home / recall)
+        self._prior = (MapPrior(gmap.obstacles, gmap.safe, self.sensors.recall, n)
+                       if self._home else None)
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
         self.tick = 0
@@ -382,11 +410,9 @@ class HazardWorld:
         self.goal = goal
         if self.arrival[start[1], start[0]] <= 0:  # pragma: no cover - check_free refuses it
             raise ValueError(f"start {start} is flooded at tick 0")
-        if self._recall:
-            self._seen[:] = 0
-            self._recalled = self._zone
-            self._recall_dirty = False
-            self._observe()
+        if self._prior is not None and self._prior.recall:
+            self._prior.clear()
+            self._prior.observe(self.proximity(), (self._x, self._y))
 
     def flood_field(self, rng: np.random.Generator | None) -> np.ndarray:
         """This world's arrival field for one episode, ``int32 (h, w)``, drawn from ``rng`` as
@@ -485,34 +511,15 @@ class HazardWorld:
         if self.status == Status.RUNNING:
             self.status = _STATUS[core.status_after_tick(
                 core.RUNNING, self._code_flat[self._i] == HAZARD, t, self.max_steps)]
-        if self._recall:
-            self._observe()
-
-    def _observe(self) -> None:
-        """``sensors.recall``: the window of this tick into the memory of water
-        (:func:`hazard_sim.core.recall_observe`); the distances are recomputed when needed."""
-        r = self._y + self._pad - self._half
-        c = self._x + self._pad - self._half
-        win = self._code[r:r + self._n, c:c + self._n].tobytes()
-        if core.recall_observe(win, self._seen, self._recalled, r * self._W + c, self._W,
-                               self._n, self._recall_far):
-            self._recall_dirty = True
+        if self._prior is not None and self._prior.recall:  # this tick's window into its memory
+            self._prior.observe(self.proximity(), (self._x, self._y))
 
     def _prior_zone(self):
-        """The distances the map prior reads: the static zone distances, or with
-        ``sensors.recall`` those without the water seen (:func:`hazard_sim.core.recall_distance`,
-        here on NumPy: :func:`~hazard_sim.gridgraph.bfs_distance` gives the same numbers), the
-        static ones again where the water seen cuts the robot off."""
-        if not self._recall:
+        """The distances [moves] the map prior reads now (:meth:`MapPrior.distances`; the static
+        zone distances without ``sensors.home``)."""
+        if self._prior is None:
             return self._zone_dist
-        if self._recall_dirty:
-            p, (h, w) = self._pad, self.map.shape
-            seen = self._seen.reshape(self._static_code.shape)[p:p + h, p:p + w].astype(bool)
-            self._recalled = recall_zone(self.map.obstacles, self.map.safe, seen, p)
-            self._recall_dirty = False
-        if self._recalled[self._i] >= self._recall_far:
-            return self._zone_dist
-        return self._recalled
+        return self._prior.distances((self._x, self._y))
 
     def step(self, action: int) -> tuple[float, bool, bool]:
         """Move, then advance one tick. Returns ``(reward, terminated, truncated)``."""

@@ -247,14 +247,19 @@ def _fields(wa, world, rngs, n):
     return wa.fields[:1], np.zeros(n, np.int64)  # A-D: the map's one field
 
 
-def random_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
-    """:class:`~.policies.RandomPolicy`'s episodes (its ``rng`` advances as in the loop)."""
+def _prepare(world, pairs, rngs):
+    """What both baselines' episodes start from: the pairs as ``int64 (n, 4)``, the world's
+    arrays, the episodes' fields (:func:`_fields`) and zeroed ``status`` / ``ticks``."""
     pairs = np.asarray(pairs, np.int64).reshape(-1, 4)
     n = len(pairs)
     wa = K.WorldArrays([world])
     fields, field_of = _fields(wa, world, rngs, n)
-    status = np.zeros(n, np.int64)
-    ticks = np.zeros(n, np.int64)
+    return pairs, wa, fields, field_of, np.zeros(n, np.int64), np.zeros(n, np.int64)
+
+
+def random_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
+    """:class:`~.policies.RandomPolicy`'s episodes (its ``rng`` advances as in the loop)."""
+    pairs, wa, fields, field_of, status, ticks = _prepare(world, pairs, rngs)
     _random_episodes(wa.cell, fields, field_of, np.ascontiguousarray(pairs[:, :2]), policy.rng,
                      N_ACTIONS, status, ticks)
     return status, ticks
@@ -266,12 +271,7 @@ def astar_episodes(policy, world, pairs, rngs) -> tuple[np.ndarray, np.ndarray]:
     draws it, the policy reset before each, as :func:`~.evaluation.evaluate`'s loop plays them.
     Returns ``(status, ticks)`` per episode; the policy's ``replans``, ``fallbacks`` and RNG
     advance as they would there (its ``last_plan`` is not kept)."""
-    pairs = np.asarray(pairs, np.int64).reshape(-1, 4)
-    n = len(pairs)
-    wa = K.WorldArrays([world])
-    fields, field_of = _fields(wa, world, rngs, n)
-    status = np.zeros(n, np.int64)
-    ticks = np.zeros(n, np.int64)
+    pairs, wa, fields, field_of, status, ticks = _prepare(world, pairs, rngs)
     counts = np.zeros(2, np.int64)
     policy.reset(world)
     safe = np.ascontiguousarray(world.map.safe)

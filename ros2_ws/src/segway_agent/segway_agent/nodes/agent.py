@@ -433,28 +433,26 @@ class AgentNode(Node):
         t = self.tick
         if t < 0:
             return None
-        prox = self.latest["proximity"]
-        obst, safe = self._mask("map") == OBSTACLE, self._mask("safe_zone")
         src = (id(self.latest["map"]), id(self.latest["safe_zone"]))
-        p = self._prior
-        if p is not None and src != self._prior_src:
-            same = p.obstacles.shape == obst.shape and np.array_equal(p.obstacles, obst) \
-                and np.array_equal(p.safe, safe)
-            if not same:
-                self._prior = None  # another map: what was seen on the old one says nothing
-        if self._prior is None:
-            self._prior = MapPrior(obst, safe, recall=uses_recall(self.table_meta))
-        self._prior_src = src
-        n = prox.size
-        window = np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n)
-        try:
-            if self._prior_tick != t:
-                self._prior.observe(window, self._pose_cell())
-                self._prior_tick = t
-        except ValueError as exc:
-            self.get_logger().warning(f"map prior skipped at tick {t}: {exc}",
-                                      throttle_duration_sec=THROTTLE)
-            return None
+        if self._prior is None or src != self._prior_src:  # once per map message, not per call
+            obst, safe = self._mask("map") == OBSTACLE, self._mask("safe_zone")
+            p = self._prior
+            if p is None or p.obstacles.shape != obst.shape or not (
+                    np.array_equal(p.obstacles, obst) and np.array_equal(p.safe, safe)):
+                # a new episode, or another map: what was seen on the old one says nothing
+                self._prior = MapPrior(obst, safe, recall=uses_recall(self.table_meta))
+            self._prior_src = src
+        if self._prior_tick != t:
+            prox = self.latest["proximity"]
+            n = prox.size
+            try:
+                self._prior.observe(np.frombuffer(bytes(prox.cells), np.uint8).reshape(n, n),
+                                    self._pose_cell())
+            except ValueError as exc:
+                self.get_logger().warning(f"map prior skipped at tick {t}: {exc}",
+                                          throttle_duration_sec=THROTTLE)
+                return None
+            self._prior_tick = t
         return self._prior
 
     def _pose_cell(self) -> tuple[int, int]:
