@@ -338,13 +338,87 @@ def test_recall_distance_is_the_numpy_field_with_the_seen_cells_closed():
             seen_pad = np.zeros((v.height + 2 * p, v.W), np.uint8)
             seen_pad[p:p + v.height, p:p + v.width] = seen
             out = np.empty(len(v.static))
+            P = len(v.static)
             core.recall_distance(v.static, seen_pad.ravel(), v.safe, v.W, w._prior._far, out,
-                                 np.empty(len(v.static), np.int64))
+                                 np.empty(P, np.int64), 0, np.empty(1), np.empty(1, np.int64))
             ref = recall_zone(bm.map.obstacles, bm.map.safe, seen, p)
             assert np.array_equal(out, ref)
             if frac == 0.0:
                 assert np.array_equal(ref, _padded_zone(bm.map.obstacles.tobytes(),
                                                         bm.map.safe.tobytes(), bm.map.shape, p)[0])
+
+
+def test_the_margin_round_water_seen_is_one_distance_in_numpy_and_compiled():
+    """With recall_margin / recall_margin_cost, core.recall_observe's near-water marks and
+    core.recall_distance's Dijkstra (compiled by the kernel) give world.recall_zone's numbers
+    (NumPy: near_water + gridgraph.weighted_bfs_distance), both ways of running the loops; a
+    margin costs moves only near water, never shortens a way, and cost 0 is recall alone."""
+    from hazard_sim.world import near_water, recall_zone
+    from segway_agent import kernel
+    rng = np.random.default_rng(7)
+    for size, density in ((32, "sparse"), (32, "dense"), (64, "dense")):
+        bm = map_set_map("validation", size, density, 1)
+        w = build.world(Scenario(size=size, density=density, home=True, recall=True), bm.map)
+        v, p = w.view(), w.view().pad
+        free = np.argwhere(~bm.map.obstacles & ~bm.map.safe)
+        for frac, margin, cost in ((0.01, 2, 3), (0.03, 4, 3), (0.05, 1, 10), (0.02, 4, 0)):
+            seen = np.zeros(bm.map.shape, bool)
+            pick = free[rng.random(len(free)) < frac]
+            seen[pick[:, 0], pick[:, 1]] = True
+            # the marks, as recall_observe makes them from a window at every seen cell's place
+            marks = np.zeros((v.height + 2 * p, v.W), np.uint8).ravel()
+            n = v.window
+            for y, x in pick:
+                win = np.zeros(n * n, np.uint8)
+                win[(n // 2) * n + n // 2] = 2
+                z0 = (y + p - n // 2) * v.W + x + p - n // 2
+                core.recall_observe(win, marks, np.zeros(len(marks)), z0, v.W, n, 1.0, margin)
+            grid = marks.reshape(v.height + 2 * p, v.W)[p:p + v.height, p:p + v.width]
+            assert np.array_equal(grid & 1 > 0, seen)
+            assert np.array_equal(grid & 2 > 0, near_water(seen, margin) if margin else seen & False)
+            P = len(v.static)
+            args = (v.static, marks, v.safe, v.W, w._prior._far)
+            scratch = (np.empty(P, np.int64), cost, np.empty(9 * P), np.empty(9 * P, np.int64))
+            plain, compiled = np.empty(P), np.empty(P)
+            core.recall_distance(*args, plain, *scratch)
+            kernel._recall_distance(*args, compiled, *scratch)
+            ref = recall_zone(bm.map.obstacles, bm.map.safe, seen, p, margin, cost)
+            assert np.array_equal(plain, ref) and np.array_equal(compiled, ref)
+            alone = recall_zone(bm.map.obstacles, bm.map.safe, seen, p)
+            assert (ref >= alone).all()
+            if cost == 0:
+                assert np.array_equal(ref, alone)
+            else:
+                assert (ref > alone).any()
+
+
+def test_recall_margin_needs_recall_and_reaches_the_agents_map_prior():
+    from hazard_sim.world import MapPrior
+    with pytest.raises(ValueError, match="recall_margin 4.*need recall true"):
+        SensorConfig(home=True, recall_margin=4, recall_margin_cost=3)
+    assert "recall_margin" not in SensorConfig(home=True, recall=True).to_dict()
+    sc = Scenario(home=True, recall=True, recall_margin=3, recall_margin_cost=4, size=64,
+                  density="dense", flood_type="E")
+    bm = map_set_map("validation", 64, "dense", 0)
+    w = build.world(sc, bm.map)
+    plain = build.world(sc.with_(recall_margin=0, recall_margin_cost=0), bm.map)
+    differs = steps = 0
+    for ep in range(4):
+        start = tuple(int(v) for v in bm.pairs[ep][:2])
+        w.reset(ep, start=start)
+        plain.reset(ep, start=start)
+        mp = MapPrior(bm.map.obstacles, bm.map.safe, True, None, 3, 4)
+        mp.observe(w.proximity(), w.agent)
+        while not w.done:
+            k = w.key()
+            assert k[-2:] == mp.key(w.proximity(), w.agent)
+            if not plain.done:
+                differs += k[-2:] != plain.key()[-2:]
+                plain.step(6 if k[-2] == core.NO_WAY else k[-2])
+            w.step(6 if k[-2] == core.NO_WAY else k[-2])
+            mp.observe(w.proximity(), w.agent)
+            steps += 1
+    assert steps > 100 and differs > 0
 
 
 def test_recall_remembers_water_out_of_view_and_the_agents_map_prior_agrees():

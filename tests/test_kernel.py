@@ -118,6 +118,13 @@ VARIANTS = {
     "home+near with recall, flood E": dict(
         scenario=dict(home=True, recall=True, flood_type="E", ping_rate=0.3),
         learner=dict(backoff="home+near")),
+    "home+compass with recall and a margin round the water seen, progress on the prior, E":
+        dict(scenario=dict(home=True, recall=True, recall_margin=3, recall_margin_cost=3,
+                           density="dense", flood_type="E", ping_rate=0.3, reward_progress=0.0,
+                           reward_progress_prior=0.1), learner=dict(backoff="home+compass")),
+    "recall with a margin, flood A": dict(
+        scenario=dict(home=True, recall=True, recall_margin=1, recall_margin_cost=10),
+        learner=dict(backoff="home+compass")),
     "route, sonar range 3, odd window": dict(
         scenario=dict(window=7, sonar_range=3), learner=dict(backoff="route")),
     "q_init, fast decay, blocked penalty": dict(

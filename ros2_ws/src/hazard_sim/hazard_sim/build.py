@@ -25,7 +25,8 @@ def flood_config(sc: Scenario) -> FloodConfig:
 def sensor_config(sc: Scenario) -> SensorConfig:
     return SensorConfig(window=sc.window, sonar_range=sc.sonar_range, regions=sc.regions,
                         forecast=sc.forecast, station=sc.station,
-                        home=sc.home, recall=sc.recall)
+                        home=sc.home, recall=sc.recall, recall_margin=sc.recall_margin,
+                        recall_margin_cost=sc.recall_margin_cost)
 
 
 def reward_config(sc: Scenario) -> Rewards:

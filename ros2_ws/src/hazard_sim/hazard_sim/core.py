@@ -285,61 +285,123 @@ def open_moves(win, n: int) -> int:
     return out
 
 
-def recall_observe(win, seen, zone, z0: int, zs: int, n: int, far: float) -> bool:
+def recall_observe(win, seen, zone, z0: int, zs: int, n: int, far: float, margin: int) -> bool:
     """The map prior's memory of water (``sensors.recall``): mark every cell the ``n x n``
     proximity window ``win`` (codes, row-major; window cell ``(r, col)`` is padded cell
-    ``z0 + r * zs + col``) shows wet (code 2) in ``seen`` (one byte per padded cell). Water
-    never recedes, so a cell once seen wet stays closed to the way home. Returns whether a
-    newly seen cell was on a way home in ``zone`` (the distances in force, ``< far``): only then
-    does :func:`recall_distance` change anything."""
+    ``z0 + r * zs + col``) shows wet (code 2) in ``seen`` (one byte per padded cell, bit 0), and
+    with ``margin`` > 0 (``sensors.recall_margin``) every cell within ``margin`` cells of it
+    (Chebyshev distance, clipped to the padded grid) as near water (bit 1). Water never
+    recedes, so a cell once seen wet stays closed to the way home, and water seen keeps
+    spreading. Returns whether a newly marked cell was on a way home in ``zone`` (the distances
+    in force, ``< far``): only then does :func:`recall_distance` change anything."""
     changed = False
+    rows = len(seen) // zs
     for r in range(n):
         base = z0 + r * zs
         for c in range(n):
             if win[r * n + c] == 2:
                 j = base + c
-                if seen[j] == 0:
-                    seen[j] = 1
+                if seen[j] & 1 == 0:
+                    seen[j] = seen[j] | 1
                     if zone[j] < far:
                         changed = True
+                    if margin > 0:
+                        jr = j // zs
+                        jc = j - jr * zs
+                        for y in range(max(0, jr - margin), min(rows, jr + margin + 1)):
+                            for x in range(max(0, jc - margin), min(zs, jc + margin + 1)):
+                                k = y * zs + x
+                                if seen[k] & 2 == 0:
+                                    seen[k] = seen[k] | 2
+                                    if zone[k] < far:
+                                        changed = True
     return changed
 
 
-def recall_distance(static, seen, safe, W: int, far: float, out, queue) -> None:
-    """The free-path distance [moves] to the safe zone on the static map with every cell in
-    ``seen`` closed as well (padded grid, one value per cell in ``out``): breadth-first from
-    the safe cells that are neither obstacles (``static`` code 1; the padding is) nor seen wet,
-    every move costing 1, a diagonal refused when both orthogonal cells it passes are closed
-    (the engine's move rule). Unreached cells, and distances of ``far`` or more, read ``far``,
-    as :func:`hazard_sim.world.zone_distance` on the padded grid does. ``queue``: int scratch
-    of one entry per cell. With nothing seen it equals the static ``zone``."""
+def recall_distance(static, seen, safe, W: int, far: float, out, queue, cost: int,
+                    heap_d, heap_i) -> None:
+    """The free-path distance [moves] to the safe zone on the static map with every cell seen
+    wet (``seen`` bit 0) closed as well (padded grid, one value per cell in ``out``): a search
+    from the safe cells that are neither obstacles (``static`` code 1; the padding is) nor seen
+    wet, a diagonal refused when both orthogonal cells it passes are closed (the engine's move
+    rule). Every move costs 1, and ``cost`` more [moves] onto a cell near water (``seen`` bit 1,
+    ``sensors.recall_margin_cost``): counted for every cell of the way but the safe cell it
+    ends on. Breadth-first when ``cost`` is 0 (``queue``: int scratch of one entry per cell),
+    else Dijkstra on a binary heap (``heap_d`` float, ``heap_i`` int scratch, ``9 * len(out)``
+    entries each). Unreached cells, and distances of ``far`` or more, read ``far``, as
+    :func:`hazard_sim.world.zone_distance` on the padded grid does. With nothing seen it equals
+    the static ``zone``."""
     P = static.shape[0]
     tail = 0
     for i in range(P):
         out[i] = -1.0
-        if safe[i] != 0 and static[i] != 1 and seen[i] == 0:
+        if safe[i] != 0 and static[i] != 1 and seen[i] & 1 == 0:
             out[i] = 0.0
             queue[tail] = i
             tail += 1
+    size = 0
+    if cost != 0:
+        for k in range(tail):  # every source at distance 0: already a heap
+            heap_d[k] = 0.0
+            heap_i[k] = queue[k]
+        size = tail
+        tail = 0
     q = 0
-    while q < tail:
-        cur = queue[q]
-        q += 1
-        d = out[cur] + 1.0
+    while q < tail or size > 0:
+        if cost == 0:  # breadth-first: the queue is in distance order
+            cur = queue[q]
+            q += 1
+            d = out[cur]
+        else:  # Dijkstra: pop the heap's least entry, skip it if stale
+            d = heap_d[0]
+            cur = heap_i[0]
+            size -= 1
+            heap_d[0] = heap_d[size]
+            heap_i[0] = heap_i[size]
+            k = 0
+            while 2 * k + 1 < size:
+                m = 2 * k + 1
+                if m + 1 < size and heap_d[m + 1] < heap_d[m]:
+                    m += 1
+                if heap_d[m] >= heap_d[k]:
+                    break
+                heap_d[m], heap_d[k] = heap_d[k], heap_d[m]
+                heap_i[m], heap_i[k] = heap_i[k], heap_i[m]
+                k = m
+            if d > out[cur]:
+                continue
         for a in range(8):
             dx = _DX[a]
             dy = _DY[a]
             j = cur + dy * W + dx
-            if out[j] >= 0.0 or static[j] == 1 or seen[j] != 0:
+            if static[j] == 1 or seen[j] & 1:
                 continue
             if dx != 0 and dy != 0:
                 o1 = cur + dx
                 o2 = cur + dy * W
-                if (static[o1] == 1 or seen[o1] != 0) and (static[o2] == 1 or seen[o2] != 0):
+                if (static[o1] == 1 or seen[o1] & 1) and (static[o2] == 1 or seen[o2] & 1):
                     continue
-            out[j] = d
-            queue[tail] = j
-            tail += 1
+            nd = d + 1.0
+            if seen[j] & 2:
+                nd += cost
+            if out[j] >= 0.0 and out[j] <= nd:
+                continue
+            out[j] = nd
+            if cost == 0:
+                queue[tail] = j
+                tail += 1
+            else:
+                p = size
+                size += 1
+                heap_d[p] = nd
+                heap_i[p] = j
+                while p > 0:
+                    k = (p - 1) // 2
+                    if heap_d[k] <= heap_d[p]:
+                        break
+                    heap_d[k], heap_d[p] = heap_d[p], heap_d[k]
+                    heap_i[k], heap_i[p] = heap_i[p], heap_i[k]
+                    p = k
     for i in range(P):
         if out[i] < 0.0 or out[i] > far:
             out[i] = far

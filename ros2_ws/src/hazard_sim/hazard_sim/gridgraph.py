@@ -144,6 +144,41 @@ def bfs_distance(closed: np.ndarray, sources: np.ndarray) -> np.ndarray:
     return dist.reshape(h, w)
 
 
+def weighted_bfs_distance(closed: np.ndarray, sources: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """:func:`bfs_distance` where a move onto cell ``c`` costs ``1 + extra[c]`` (``extra``:
+    non-negative integers, ``(h, w)``; the sources' own ``extra`` is not counted): Dial's
+    bucketed search, one bucket of equal distance per step on NumPy arrays. With ``extra`` all
+    0 it equals :func:`bfs_distance`. The numbers of :func:`hazard_sim.core.recall_distance`
+    with a margin (tests check they agree)."""
+    closed = np.asarray(closed, bool)
+    h, w = closed.shape
+    extra = np.asarray(extra, np.int64).ravel()
+    if extra.size != h * w or (extra < 0).any():
+        raise ValueError(f"extra: one non-negative integer per cell of the {w}x{h} map")
+    ok = move_table(closed).reshape(h * w, N_ACTIONS)
+    steps = [dy * w + dx for dx, dy in ACTIONS]
+    dist = np.full(h * w, np.inf)
+    start = np.flatnonzero(np.asarray(sources, bool).ravel())
+    dist[start] = 0.0
+    buckets: dict[int, list[np.ndarray]] = {0: [start]}
+    d = 0
+    while buckets:
+        parts = buckets.pop(d, None)
+        if parts is not None:
+            cells = np.unique(np.concatenate(parts))
+            cells = cells[dist[cells] == d]  # not improved since it was queued
+            if cells.size:
+                nxt = np.concatenate([cells[ok[cells, a]] + steps[a] for a in range(N_ACTIONS)])
+                nd = d + 1 + extra[nxt]
+                better = nd < dist[nxt]
+                nxt, nd = nxt[better], nd[better]
+                np.minimum.at(dist, nxt, nd.astype(float))
+                for v in np.unique(nd).tolist():
+                    buckets.setdefault(int(v), []).append(nxt[nd == v])
+        d += 1
+    return dist.reshape(h, w)
+
+
 def dijkstra(closed: np.ndarray, sources, limit: float = math.inf, eps: float = 1e-9) -> np.ndarray:
     """Path length from ``sources`` (``(x, y, d0)`` triples) over allowed moves, orthogonal
     steps 1 and diagonal steps sqrt(2); ``inf`` where unreached or beyond ``limit``."""

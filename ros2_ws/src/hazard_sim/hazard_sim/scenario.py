@@ -38,7 +38,8 @@ EDGES = ("right", "left", "top", "bottom")
 MAP_EDGES = ("west", "east", "north", "south")  # a map file's safe and start bands
 # settings added after results were cached: left out of to_dict() at their defaults, so a
 # configuration's record (and every cached result's signature) stays what it was
-LATER_SETTINGS = ("safe_edge", "start_edge", "home", "recall", "reward_progress_prior")
+LATER_SETTINGS = ("safe_edge", "start_edge", "home", "recall", "reward_progress_prior",
+                  "recall_margin", "recall_margin_cost")
 SPREADS = ("euclidean", "geodesic")
 DENSITY_NAMES = ("sparse", "dense")
 GROUPS = ("map", "flood", "sensors", "episode", "rewards")
@@ -227,6 +228,12 @@ class Scenario:
                       "this episode (water never recedes) and plans home on the static map "
                       "without it (hazard_sim.core.recall_distance; needs home; default false)",
                       "sensors")
+    recall_margin: int = _s(0, "with recall, the way home keeps off the water seen: a move onto a "
+                            "cell within this many cells of it costs recall_margin_cost more "
+                            "(water keeps spreading; hazard_sim.core.recall_distance)",
+                            "sensors", "cells", 0, 64, zero="no margin")
+    recall_margin_cost: int = _s(0, "extra cost of a move onto a cell within recall_margin of "
+                                 "water seen", "sensors", "moves", 0, 1000, zero="no margin")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")

@@ -38,6 +38,9 @@ SONAR_DIRECTIONS = ("north", "east", "south", "west")
 PLAN_ORDER = core.WEST_ORDER  # west_plan's move order: W, NW, SW, N, S, NE, SE, E
 
 
+OMITTED_UNSET = ("home", "recall", "recall_margin", "recall_margin_cost")
+
+
 @dataclass(frozen=True)
 class SensorConfig:
     """window: proximity window side [cells]. sonar_range: sonar cap [cells]. regions: station
@@ -51,6 +54,8 @@ class SensorConfig:
     station: bool = SETTINGS["station"].default
     home: bool = SETTINGS["home"].default
     recall: bool = SETTINGS["recall"].default
+    recall_margin: int = SETTINGS["recall_margin"].default
+    recall_margin_cost: int = SETTINGS["recall_margin_cost"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):  # ranges: hazard_sim.scenario
@@ -59,6 +64,10 @@ class SensorConfig:
             raise ValueError("sensor recall is the map prior's memory of water: it needs home "
                              "true (got recall true, home false; set recall false too, or home "
                              "true)")
+        if (self.recall_margin or self.recall_margin_cost) and not self.recall:
+            raise ValueError(f"sensor recall_margin {self.recall_margin} / recall_margin_cost "
+                             f"{self.recall_margin_cost} keep the way home off the water seen: "
+                             f"they need recall true (set both to 0, or recall true)")
 
     @property
     def key_size(self) -> int:
@@ -68,11 +77,11 @@ class SensorConfig:
             (2 if self.home else 0)
 
     def to_dict(self) -> dict:
-        """The fields as plain data; ``home`` and ``recall`` only when true (files before them
-        stay as they were, and read as false)."""
+        """The fields as plain data; ``home``, ``recall`` and the margin only when set (files
+        before them stay as they were, and read as false / 0)."""
         return {f.name: (bool(v) if isinstance(v, bool) else int(v))
                 for f in fields(self) for v in [getattr(self, f.name)]
-                if f.name not in ("home", "recall") or v}
+                if f.name not in OMITTED_UNSET or v}
 
     @classmethod
     def from_dict(cls, data: dict) -> "SensorConfig":

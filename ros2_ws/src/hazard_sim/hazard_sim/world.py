@@ -62,7 +62,8 @@ from . import core
 from .config import check_known
 from .floods import NEVER, FloodConfig
 from .grid import HAZARD, OBSTACLE, GridMap, start_cells
-from .gridgraph import ACTION_NAMES, ACTIONS, N_ACTIONS, bfs_distance, move_table  # noqa: F401
+from .gridgraph import (ACTION_NAMES, ACTIONS, N_ACTIONS, bfs_distance,  # noqa: F401
+                        move_table, weighted_bfs_distance)
 from .scenario import SETTINGS, check
 from .sensors import ObservationStation, SensorConfig, region_bounds, sonar_table
 
@@ -164,16 +165,38 @@ def _padded_zone(obstacles: bytes, safe: bytes, shape: tuple[int, int], pad: int
     return zd, zd.tolist()
 
 
-def recall_zone(obstacles: np.ndarray, safe: np.ndarray, seen: np.ndarray, pad: int) -> np.ndarray:
+def recall_zone(obstacles: np.ndarray, safe: np.ndarray, seen: np.ndarray, pad: int,
+                margin: int = 0, cost: int = 0) -> np.ndarray:
     """:func:`hazard_sim.core.recall_distance` on NumPy (the same numbers): the padded zone
     distances (``float64``, flat, as :func:`_padded_zone`) with the cells ``seen`` wet
-    (``bool (h, w)``) closed as well."""
+    (``bool (h, w)``) closed as well, and with ``margin`` and ``cost`` a move onto a cell
+    within ``margin`` cells (Chebyshev) of one costing ``cost`` more [moves]."""
     h, w = obstacles.shape
     far = float(UNREACHABLE_DISTANCE * (w + h))
     closed = obstacles | seen
     grid = np.full((h + 2 * pad, w + 2 * pad), far)
-    grid[pad:pad + h, pad:pad + w] = np.minimum(bfs_distance(closed, safe & ~closed), far)
+    if margin > 0 and cost > 0 and seen.any():
+        near = near_water(seen, margin)
+        dist = weighted_bfs_distance(closed, safe & ~closed, np.where(near, cost, 0))
+    else:
+        dist = bfs_distance(closed, safe & ~closed)
+    grid[pad:pad + h, pad:pad + w] = np.minimum(dist, far)
     return grid.ravel()
+
+
+def near_water(seen: np.ndarray, margin: int) -> np.ndarray:
+    """``bool (h, w)``: the cells within ``margin`` cells (Chebyshev distance) of a cell in
+    ``seen`` (``bool (h, w)``), the cells themselves included: what
+    :func:`hazard_sim.core.recall_observe` marks near water."""
+    h, w = seen.shape
+    out = np.zeros_like(seen, bool)
+    m = int(margin)
+    for dy in range(-m, m + 1):
+        for dx in range(-m, m + 1):
+            src = seen[max(0, -dy):h - max(0, dy), max(0, -dx):w - max(0, dx)]
+            dst = out[max(0, dy):h - max(0, -dy), max(0, dx):w - max(0, -dx)]
+            dst |= src
+    return out
 
 
 class MapPrior:
@@ -187,12 +210,14 @@ class MapPrior:
     side ``n`` if known now, else taken from the first window."""
 
     def __init__(self, obstacles: np.ndarray, safe: np.ndarray, recall: bool = False,
-                 window: int | None = None) -> None:
+                 window: int | None = None, margin: int = 0, margin_cost: int = 0) -> None:
         self.obstacles, self.safe = np.asarray(obstacles, bool), np.asarray(safe, bool)
         if self.obstacles.shape != self.safe.shape or self.obstacles.ndim != 2:
             raise ValueError(f"map_prior: equal 2-D map layers, got obstacles "
                              f"{self.obstacles.shape}, safe {self.safe.shape}")
         self.recall = bool(recall)
+        # sensors.recall_margin / recall_margin_cost: the way home keeps off the water seen
+        self.margin, self.margin_cost = int(margin), int(margin_cost)
         self._n: int | None = None
         if window is not None:
             self._setup(int(window))
@@ -239,7 +264,7 @@ class MapPrior:
             return
         window, n, r, c = self._frame(window, cell)
         if core.recall_observe(window.tobytes(), self._seen_pad, self._zone, r * self._W + c,
-                               self._W, n, self._far):
+                               self._W, n, self._far, self.margin if self.margin_cost else 0):
             self._dirty = True
 
     @property
@@ -249,7 +274,7 @@ class MapPrior:
         if self._n is None:
             return np.zeros((h, w), bool)
         p = self._pad
-        return self._seen_pad.reshape(h + 2 * p, self._W)[p:p + h, p:p + w].astype(bool)
+        return (self._seen_pad.reshape(h + 2 * p, self._W)[p:p + h, p:p + w] & 1).astype(bool)
 
     def distances(self, cell):
         """The padded distances [moves] to the safe zone the prior reads at ``cell``: the static
@@ -262,7 +287,8 @@ class MapPrior:
         if not self.recall:
             return self._list
         if self._dirty:
-            self._zone = recall_zone(self.obstacles, self.safe, self.seen, self._pad)
+            self._zone = recall_zone(self.obstacles, self.safe, self.seen, self._pad,
+                                     self.margin, self.margin_cost)
             self._dirty = False
         x, y = self._cell(cell)
         if self._zone is self._static or self._zone[(y + self._pad) * self._W + x + self._pad] \
@@ -341,7 +367,8 @@ class HazardWorld:
             self._zone, self._zone_dist = _padded_zone(gmap.obstacles.tobytes(),
                                                        gmap.safe.tobytes(), gmap.shape, p)
         # the map prior and its memory of water (sensors.home / recall)
-        self._prior = (MapPrior(gmap.obstacles, gmap.safe, self.sensors.recall, n)
+        self._prior = (MapPrior(gmap.obstacles, gmap.safe, self.sensors.recall, n,
+                                self.sensors.recall_margin, self.sensors.recall_margin_cost)
                        if self._home else None)
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)

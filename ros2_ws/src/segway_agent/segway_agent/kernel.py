@@ -108,7 +108,7 @@ WORLD_SETTINGS: dict[str, tuple | None] = {
     **{"flood." + n: ANY for n in ("kind", "speed", "onset", "edge", "ping_rate", "max_radius",
                                    "spread")},
     **{"sensors." + n: ANY for n in ("window", "sonar_range", "regions", "forecast", "station",
-                                     "home", "recall")},
+                                     "home", "recall", "recall_margin", "recall_margin_cost")},
     **{"rewards." + n: ANY for n in ("success", "failure", "step", "blocked", "timeout",
                                      "progress", "progress_prior", "potential",
                                      "potential_gamma")},
@@ -448,6 +448,8 @@ class CellWorlds(NamedTuple):
     onset: int
     home: bool            # the map prior (hazard_sim.core.home_plan) ends the key
     recall: bool          # the map prior remembers the water seen (hazard_sim.core.recall_*)
+    margin: int           # sensors.recall_margin [cells] (0 when recall_margin_cost is 0)
+    margin_cost: int      # sensors.recall_margin_cost [moves]
     far: float            # what a cut-off cell's zone distance reads [moves]
 
 
@@ -525,6 +527,7 @@ class WorldArrays:
         self.worlds = worlds
         views = [wd.view() for wd in worlds]
         v0 = views[0]
+        s0 = worlds[0].sensors
         h, w = v0.height, v0.width
         self.h, self.w, self.pad, self.W = h, w, v0.pad, v0.W
         self.max_steps = v0.max_steps
@@ -582,6 +585,8 @@ class WorldArrays:
             use_station=bool(v0.use_station), kk=int(kk), forecast=int(v0.forecast),
             max_steps=int(v0.max_steps), nA=len(ACTIONS), onset=int(v0.onset),
             home=bool(v0.home), recall=bool(worlds[0].sensors.recall),
+            margin=int(s0.recall_margin if s0.recall_margin_cost else 0),
+            margin_cost=int(s0.recall_margin_cost if s0.recall_margin else 0),
             far=float(UNREACHABLE_DISTANCE * (w + h)))
 
     def _padded(self, field, fill=NEVER):
@@ -825,9 +830,13 @@ def _recall_work(cw):
     """:func:`_recall`'s memory and scratch (``rc``, ``rst``; one-element dummies without
     recall)."""
     P = cw.static.shape[1] if cw.recall else 1
-    rst = np.zeros(4, np.int64)
+    H = 9 * P if cw.margin_cost else 1  # the margin's Dijkstra heap
+    rst = np.zeros(6, np.int64)
     rst[2] = 1 if cw.recall else 0
-    return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64)), rst
+    rst[4] = cw.margin
+    rst[5] = cw.margin_cost
+    return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64),
+            np.zeros(H, np.float64), np.zeros(H, np.int64)), rst
 
 
 @njit(cache=True)
@@ -836,13 +845,14 @@ def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
     (``rc[0]``: seen, one per padded cell), the distances without it (``rc[1]``) recomputed
     when a newly seen cell was on a way home; the static ``zone`` until then and where the
     robot (padded cell ``i``) is cut off. ``rst`` = [dirty, recomputed, on, whether the key
-    read ``rc[1]``]; a new episode sets ``rc[0]`` and ``rst[:2]`` to 0."""
+    read ``rc[1]``, margin, margin cost]; a new episode sets ``rc[0]`` and ``rst[:2]`` to 0.
+    ``rc[3]``, ``rc[4]``: the margin's heap scratch."""
     seen = rc[0]
     known = rc[1]
-    if _recall_observe(win, seen, known if rst[1] else zone, r0, W, n, far):
+    if _recall_observe(win, seen, known if rst[1] else zone, r0, W, n, far, rst[4]):
         rst[0] = 1
     if rst[0]:
-        _recall_distance(static, seen, saf, W, far, known, rc[2])
+        _recall_distance(static, seen, saf, W, far, known, rc[2], rst[5], rc[3], rc[4])
         rst[0] = 0
         rst[1] = 1
     if rst[1] and known[i] < far:

@@ -166,6 +166,8 @@ class Observation(BaseModel):
     station: StrictBool = None  # type: ignore[assignment]
     home: StrictBool = None  # type: ignore[assignment]  # missing: no map prior (false)
     recall: StrictBool = None  # type: ignore[assignment]  # missing: no memory of water (false)
+    recall_margin: _setting("recall_margin") = None  # type: ignore[valid-type]  # missing: 0
+    recall_margin_cost: _setting("recall_margin_cost") = None  # type: ignore[valid-type]
 
     @model_validator(mode="after")
     def _complete(self):

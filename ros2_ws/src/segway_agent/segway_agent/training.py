@@ -66,7 +66,8 @@ def table_scenario(meta: dict) -> Scenario:
         base = Scenario(**{"reward_" + k: v for k, v in old.items()})
     obs = {"station": True, **meta.get("observation", {})}  # older files carry the station
     return base.with_(**{k: obs[k] for k in ("window", "sonar_range", "regions", "forecast",
-                                             "station", "home", "recall") if k in obs})
+                                             "station", "home", "recall", "recall_margin",
+                                             "recall_margin_cost") if k in obs})
 
 
 @dataclass(frozen=True)

@@ -100,6 +100,13 @@ def uses_recall(meta: dict) -> bool:
     return bool(meta.get("observation", {}).get("recall", False))
 
 
+def recall_margin(meta: dict) -> tuple[int, int]:
+    """The table's ``(recall_margin [cells], recall_margin_cost [moves])``: how far its way home
+    keeps off the water seen (``(0, 0)``: not at all)."""
+    obs = meta.get("observation", {})
+    return int(obs.get("recall_margin", 0)), int(obs.get("recall_margin_cost", 0))
+
+
 def tables_summary(meta: dict, path: str) -> str:
     """The start-up line about the Insurance tables: the station's regions and forecast only
     when the table's keys hold the station vector."""
@@ -110,6 +117,8 @@ def tables_summary(meta: dict, path: str) -> str:
             f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station}"
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
             + (", around the water seen this episode" if uses_recall(meta) else "")
+            + (", {} cells off it".format(recall_margin(meta)[0]) if all(recall_margin(meta))
+               else "")
             + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
@@ -440,7 +449,8 @@ class AgentNode(Node):
             if p is None or p.obstacles.shape != obst.shape or not (
                     np.array_equal(p.obstacles, obst) and np.array_equal(p.safe, safe)):
                 # a new episode, or another map: what was seen on the old one says nothing
-                self._prior = MapPrior(obst, safe, recall=uses_recall(self.table_meta))
+                self._prior = MapPrior(obst, safe, uses_recall(self.table_meta), None,
+                                       *recall_margin(self.table_meta))
             self._prior_src = src
         if self._prior_tick != t:
             prox = self.latest["proximity"]
