@@ -11,7 +11,12 @@ draws as ``transfer score`` (``transfer.evaluate_maps``); one CSV row per cell.
         --out docs/insurance-transfer/validation-map-prior-rule-recall.csv
 
 ``--recall``: the map prior with its memory of water (the sensor setting ``recall``); without
-it, the static map's.
+it, the static map's. ``--margin M --margin-cost C``: with recall, its way home keeps off the
+water seen (``recall_margin`` / ``recall_margin_cost``). ``--streets``: also the 256x256 dense
+``streets`` cells under floods E and A (the city proxy; 10 pairs per map there)::
+
+    python scripts/map_prior_rule.py --recall --streets --margin 0 4 4 --margin-cost 0 3 6 \\
+        --out docs/insurance-transfer/validation-map-prior-rule-margin.csv
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ class MapPriorRule:
 
 CELLS = [(32, "dense", "A"), (32, "dense", "D"), (64, "dense", "A"), (64, "dense", "D"),
          (64, "sparse", "A"), (128, "dense", "A"), (128, "dense", "E")]
+STREETS = [(256, "dense", "E"), (256, "dense", "A")]  # style streets, 10 pairs per map
 
 
 def main(argv=None) -> int:
@@ -52,22 +58,38 @@ def main(argv=None) -> int:
     ap.add_argument("--maps", type=int, default=10)
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--recall", action="store_true", help="the map prior remembers the water seen")
+    ap.add_argument("--margin", type=int, nargs="+", default=[0],
+                    help="recall_margin [cells], one run per value (with --margin-cost)")
+    ap.add_argument("--margin-cost", type=int, nargs="+", default=[0],
+                    help="recall_margin_cost [moves], paired with --margin")
+    ap.add_argument("--streets", action="store_true",
+                    help="also the 256x256 dense streets cells (E, A)")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
+    if len(args.margin) != len(args.margin_cost):
+        ap.error(f"--margin and --margin-cost pair up: got {len(args.margin)} and "
+                 f"{len(args.margin_cost)} values")
     base = TransferConfig().scenario
+    cells = [(c, "blocks", args.pairs) for c in CELLS]
+    if args.streets:
+        cells += [(c, "streets", 10) for c in STREETS]
     rows = []
-    for window in args.windows:
-        for size, density, flood in CELLS:
-            maps = map_set(args.split, size, density, args.maps)
-            sc = base.with_(window=window, size=size, density=density, flood_type=flood,
-                            recall=args.recall)
-            ev = evaluate_maps(MapPriorRule, sc, maps, pairs=args.pairs, seed=0, kernel=False)
-            rows.append({"split": args.split, "window": window, "size": size, "density": density,
-                         "flood": flood,
-                         "method": "map-prior rule" + (", recall" if args.recall else ""),
-                         "success_rate": round(ev.rate, 4),
-                         "episodes": ev.episodes})
-            print(f"window {window} {size} {density} {flood}: {ev.rate:.3f}", flush=True)
+    for margin, cost in zip(args.margin, args.margin_cost):
+        for window in args.windows:
+            for (size, density, flood), style, pairs in cells:
+                maps = map_set(args.split, size, density, args.maps, style)
+                sc = base.with_(window=window, size=size, density=density, flood_type=flood,
+                                recall=args.recall, recall_margin=margin if args.recall else 0,
+                                recall_margin_cost=cost if args.recall else 0)
+                ev = evaluate_maps(MapPriorRule, sc, maps, pairs=pairs, seed=0, kernel=False)
+                method = ("map-prior rule" + (", recall" if args.recall else "")
+                          + (f", margin {margin} cost {cost}" if args.recall and margin and cost
+                             else ""))
+                rows.append({"split": args.split, "window": window, "style": style,
+                             "size": size, "density": density, "flood": flood, "method": method,
+                             "success_rate": round(ev.rate, 4), "episodes": ev.episodes})
+                print(f"{method}, window {window}, {style} {size} {density} {flood}: "
+                      f"{ev.rate:.3f}", flush=True)
     if args.out:
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
