@@ -30,15 +30,13 @@ script is for understanding the design, never for scoring it.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from hazard_sim import build
-from hazard_sim.fileio import atomic_write_text
+from hazard_sim.fileio import atomic_write_csv
 from hazard_sim.gridgraph import bfs_distance
 from hazard_sim.core import NO_WAY
 from hazard_sim.world import ACTION_NAMES, Status
@@ -156,11 +154,7 @@ def main(argv=None) -> int:
               f"{np.median(ratio):.2f} x the start's static distance home "
               f"(quartiles {np.quantile(ratio, 0.25):.2f}-{np.quantile(ratio, 0.75):.2f})")
     if args.out and rows:
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
-        atomic_write_text(args.out, buf.getvalue())
+        atomic_write_csv(args.out, rows)
     return 0
 
 

@@ -22,12 +22,10 @@ water seen (``recall_margin`` / ``recall_margin_cost``). ``--streets``: also the
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 from pathlib import Path
 
 from hazard_sim.core import NO_WAY
-from hazard_sim.fileio import atomic_write_text
+from hazard_sim.fileio import atomic_write_csv
 from segway_agent.transfer import TransferConfig, evaluate_maps, map_set
 
 WEST = 6
@@ -91,11 +89,7 @@ def main(argv=None) -> int:
                 print(f"{method}, window {window}, {style} {size} {density} {flood}: "
                       f"{ev.rate:.3f}", flush=True)
     if args.out:
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
-        atomic_write_text(args.out, buf.getvalue())
+        atomic_write_csv(args.out, rows)
     return 0
 
 

@@ -441,3 +441,12 @@ def test_a_ctrl_c_lost_in_a_ctypes_callback_still_stops_the_tool(capsys):
     err = capsys.readouterr().err
     assert "interrupted" in err and "Traceback" not in err and "Exception ignored" not in err
     assert len(after) < 1000
+
+
+def test_atomic_write_csv_writes_a_header_and_refuses_nothing(tmp_path):
+    from hazard_sim.fileio import atomic_write_csv
+    out = atomic_write_csv(tmp_path / "sub" / "rows.csv", [{"a": 1, "b": "x,y"}, {"a": 2, "b": ""}])
+    assert out.read_text() == 'a,b\n1,"x,y"\n2,\n'
+    with pytest.raises(ValueError, match="no rows"):
+        atomic_write_csv(tmp_path / "empty.csv", [])
+    assert not (tmp_path / "empty.csv").exists()

@@ -37,6 +37,20 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def atomic_write_csv(path: str | os.PathLike, rows: list[dict]) -> Path:
+    """Write ``rows`` (dicts with the same keys, in the first row's order) as a CSV with a
+    header line and Unix line ends, atomically (:func:`atomic_write_text`)."""
+    import csv
+    import io
+    if not rows:
+        raise ValueError(f"{path}: no rows to write")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return atomic_write_text(path, buf.getvalue())
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically: readers see the old file or the new, never half.
     Removes stale temporary files of earlier, killed writes of ``path`` first."""
