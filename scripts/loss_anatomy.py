@@ -8,7 +8,11 @@ For each lost episode (failed or timed out) the script replays it on the engine
 * ``end_tick``: the tick the episode ended;
 * ``cut_tick``: the first tick at which no free path led from the robot's cell to the safe zone
   through the water of that tick (``gridgraph.bfs_distance``; water never recedes, so once cut
-  off the robot stays cut off); empty when the way home was open until the end;
+  off the robot stays cut off). A failed episode ends on a wet cell, so it is at most
+  ``end_tick``; empty only for a timed-out episode whose way home was open to the end. One
+  approximation: the search counts water as closed for the diagonal no-squeeze rule, where the
+  engine counts only obstacles, so a diagonal step between two wet cells is not a way here
+  (the replays checked had none);
 * ``d0``: the start cell's free-path distance [moves] to the safe zone on the static map (the
   fewest ticks any robot needs);
 * ``prior_first_move`` / ``first_move``: the map prior's first move at the start (sensor

@@ -443,7 +443,7 @@ def test_a_ctrl_c_lost_in_a_ctypes_callback_still_stops_the_tool(capsys):
     assert len(after) < 1000
 
 
-def test_atomic_write_csv_writes_a_header_and_refuses_nothing(tmp_path):
+def test_atomic_write_csv_writes_a_header_and_refuses_an_empty_list(tmp_path):
     from hazard_sim.fileio import atomic_write_csv
     out = atomic_write_csv(tmp_path / "sub" / "rows.csv", [{"a": 1, "b": "x,y"}, {"a": 2, "b": ""}])
     assert out.read_text() == 'a,b\n1,"x,y"\n2,\n'

@@ -35,7 +35,8 @@ from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
-from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables, uses_home, uses_recall
+from segway_agent.nodes.agent import (DEFAULT_QTABLE, load_tables, recall_margin, uses_home,
+                                      uses_recall)
 from segway_agent.policies import DEFAULT_MEMORY, AStarPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,9 +63,12 @@ def engine_replay(fail_at: int):
     bm = benchmark_map(32, "sparse", 0)
     # the agent's seed 0 breaks ties; its default loop-breaking memory (and the table's shield)
     learned, meta = load_tables(str(DEFAULT_QTABLE), 0, DEFAULT_MEMORY)
-    # the table's keys hold the map prior (with its memory of water): the world's keys then do too
-    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig(home=uses_home(meta),
-                                                           recall=uses_recall(meta)))
+    # the table's keys hold the map prior (with its memory of water and its margin round it):
+    # the world's keys then do too
+    margin, cost = recall_margin(meta)
+    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig(
+        home=uses_home(meta), recall=uses_recall(meta), recall_margin=margin,
+        recall_margin_cost=cost))
     sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
     w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
     astar = AStarPolicy(forecast=False)

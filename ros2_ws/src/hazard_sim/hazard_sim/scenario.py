@@ -231,9 +231,11 @@ class Scenario:
     recall_margin: int = _s(0, "with recall, the way home keeps off the water seen: a move onto a "
                             "cell within this many cells of it costs recall_margin_cost more "
                             "(water keeps spreading; hazard_sim.core.recall_distance)",
-                            "sensors", "cells", 0, 64, zero="no margin")
+                            "sensors", "cells", 0, 16, zero="no margin")
+    # bounded: a weighted distance of 4 * (width + height) or more reads as cut off (the
+    # prior then falls back to the static distances), so a large cost would hide ways home
     recall_margin_cost: int = _s(0, "extra cost of a move onto a cell within recall_margin of "
-                                 "water seen", "sensors", "moves", 0, 1000, zero="no margin")
+                                 "water seen", "sensors", "moves", 0, 20, zero="no margin")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")
