@@ -113,11 +113,12 @@ def main(argv=None) -> int:
     for bm in map_set("validation", args.size, args.density, args.maps, args.style):
         world = build.world(cell, bm.map)
         policy = make()
+        home = bfs_distance(bm.map.obstacles, bm.map.safe & ~bm.map.obstacles)  # static, per map
         for j in range(min(args.pairs, len(bm.pairs))):
             sx, sy, gx, gy = (int(v) for v in bm.pairs[j])
             world.reset(episode_rng(0, bm, kind, j), start=(sx, sy), goal=(gx, gy))
             policy.reset(world)
-            d0 = bfs_distance(bm.map.obstacles, bm.map.safe & ~bm.map.obstacles)[sy, sx]
+            d0 = home[sy, sx]
             prior, _ = world.home_plan() if cell.home else (NO_WAY, 0)
             path, moves = [world.agent], []
             while not world.done:

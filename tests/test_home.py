@@ -351,9 +351,10 @@ def test_recall_distance_is_the_numpy_field_with_the_seen_cells_closed():
 def test_the_margin_round_water_seen_is_one_distance_in_numpy_and_compiled():
     """With recall_margin / recall_margin_cost, core.recall_observe's near-water marks and
     core.recall_distance's Dijkstra (compiled by the kernel) give world.recall_zone's numbers
-    (NumPy: near_water + gridgraph.weighted_bfs_distance), both ways of running the loops; a
+    (NumPy: gridgraph.dilate + weighted_bfs_distance), both ways of running the loops; a
     margin costs moves only near water, never shortens a way, and cost 0 is recall alone."""
-    from hazard_sim.world import near_water, recall_zone
+    from hazard_sim.gridgraph import dilate
+    from hazard_sim.world import recall_zone
     from segway_agent import kernel
     rng = np.random.default_rng(7)
     for size, density in ((32, "sparse"), (32, "dense"), (64, "dense")):
@@ -375,7 +376,7 @@ def test_the_margin_round_water_seen_is_one_distance_in_numpy_and_compiled():
                 core.recall_observe(win, marks, np.zeros(len(marks)), z0, v.W, n, 1.0, margin)
             grid = marks.reshape(v.height + 2 * p, v.W)[p:p + v.height, p:p + v.width]
             assert np.array_equal(grid & 1 > 0, seen)
-            assert np.array_equal(grid & 2 > 0, near_water(seen, margin) if margin else seen & False)
+            assert np.array_equal(grid & 2 > 0, dilate(seen, margin) if margin else seen & False)
             P = len(v.static)
             args = (v.static, marks, v.safe, v.W, w._prior._far)
             scratch = (np.empty(P, np.int64), cost, np.empty(9 * P), np.empty(9 * P, np.int64))

@@ -70,6 +70,13 @@ class SensorConfig:
                              f"they need recall true (set both to 0, or recall true)")
 
     @property
+    def recall_margins(self) -> tuple[int, int]:
+        """``(recall_margin [cells], recall_margin_cost [moves])`` as the map prior applies
+        them: ``(0, 0)`` unless both are set."""
+        m, c = self.recall_margin, self.recall_margin_cost
+        return (m, c) if m and c else (0, 0)
+
+    @property
     def key_size(self) -> int:
         """Length [bytes] of the observation key: window cells + 4 sonar (+ k*k regions when
         ``station``, + 2 map-prior bytes when ``home``)."""

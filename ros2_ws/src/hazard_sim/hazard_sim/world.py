@@ -62,7 +62,7 @@ from . import core
 from .config import check_known
 from .floods import NEVER, FloodConfig
 from .grid import HAZARD, OBSTACLE, GridMap, start_cells
-from .gridgraph import (ACTION_NAMES, ACTIONS, N_ACTIONS, bfs_distance,  # noqa: F401
+from .gridgraph import (ACTION_NAMES, ACTIONS, N_ACTIONS, bfs_distance, dilate,  # noqa: F401
                         move_table, weighted_bfs_distance)
 from .scenario import SETTINGS, check
 from .sensors import ObservationStation, SensorConfig, region_bounds, sonar_table
@@ -176,27 +176,13 @@ def recall_zone(obstacles: np.ndarray, safe: np.ndarray, seen: np.ndarray, pad: 
     closed = obstacles | seen
     grid = np.full((h + 2 * pad, w + 2 * pad), far)
     if margin > 0 and cost > 0 and seen.any():
-        near = near_water(seen, margin)
+        # near water: what core.recall_observe marks, the seen cells grown by margin (Chebyshev)
+        near = dilate(seen, margin)
         dist = weighted_bfs_distance(closed, safe & ~closed, np.where(near, cost, 0))
     else:
         dist = bfs_distance(closed, safe & ~closed)
     grid[pad:pad + h, pad:pad + w] = np.minimum(dist, far)
     return grid.ravel()
-
-
-def near_water(seen: np.ndarray, margin: int) -> np.ndarray:
-    """``bool (h, w)``: the cells within ``margin`` cells (Chebyshev distance) of a cell in
-    ``seen`` (``bool (h, w)``), the cells themselves included: what
-    :func:`hazard_sim.core.recall_observe` marks near water."""
-    h, w = seen.shape
-    out = np.zeros_like(seen, bool)
-    m = int(margin)
-    for dy in range(-m, m + 1):
-        for dx in range(-m, m + 1):
-            src = seen[max(0, -dy):h - max(0, dy), max(0, -dx):w - max(0, dx)]
-            dst = out[max(0, dy):h - max(0, -dy), max(0, dx):w - max(0, -dx)]
-            dst |= src
-    return out
 
 
 class MapPrior:
@@ -217,7 +203,9 @@ class MapPrior:
                              f"{self.obstacles.shape}, safe {self.safe.shape}")
         self.recall = bool(recall)
         # sensors.recall_margin / recall_margin_cost: the way home keeps off the water seen
-        self.margin, self.margin_cost = int(margin), int(margin_cost)
+        # (either one 0: no margin, as SensorConfig.recall_margins reads them)
+        self.margin, self.margin_cost = ((int(margin), int(margin_cost)) if margin and margin_cost
+                                         else (0, 0))
         self._n: int | None = None
         if window is not None:
             self._setup(int(window))
@@ -264,7 +252,7 @@ class MapPrior:
             return
         window, n, r, c = self._frame(window, cell)
         if core.recall_observe(window.tobytes(), self._seen_pad, self._zone, r * self._W + c,
-                               self._W, n, self._far, self.margin if self.margin_cost else 0):
+                               self._W, n, self._far, self.margin):
             self._dirty = True
 
     @property
@@ -368,8 +356,7 @@ class HazardWorld:
                                                        gmap.safe.tobytes(), gmap.shape, p)
         # the map prior and its memory of water (sensors.home / recall)
         self._prior = (MapPrior(gmap.obstacles, gmap.safe, self.sensors.recall, n,
-                                self.sensors.recall_margin, self.sensors.recall_margin_cost)
-                       if self._home else None)
+                                *self.sensors.recall_margins) if self._home else None)
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
         self.tick = 0

@@ -527,7 +527,7 @@ class WorldArrays:
         self.worlds = worlds
         views = [wd.view() for wd in worlds]
         v0 = views[0]
-        s0 = worlds[0].sensors
+        margin, margin_cost = worlds[0].sensors.recall_margins
         h, w = v0.height, v0.width
         self.h, self.w, self.pad, self.W = h, w, v0.pad, v0.W
         self.max_steps = v0.max_steps
@@ -585,8 +585,7 @@ class WorldArrays:
             use_station=bool(v0.use_station), kk=int(kk), forecast=int(v0.forecast),
             max_steps=int(v0.max_steps), nA=len(ACTIONS), onset=int(v0.onset),
             home=bool(v0.home), recall=bool(worlds[0].sensors.recall),
-            margin=int(s0.recall_margin if s0.recall_margin_cost else 0),
-            margin_cost=int(s0.recall_margin_cost if s0.recall_margin else 0),
+            margin=int(margin), margin_cost=int(margin_cost),
             far=float(UNREACHABLE_DISTANCE * (w + h)))
 
     def _padded(self, field, fill=NEVER):

@@ -104,21 +104,22 @@ def recall_margin(meta: dict) -> tuple[int, int]:
     """The table's ``(recall_margin [cells], recall_margin_cost [moves])``: how far its way home
     keeps off the water seen (``(0, 0)``: not at all)."""
     obs = meta.get("observation", {})
-    return int(obs.get("recall_margin", 0)), int(obs.get("recall_margin_cost", 0))
+    m, c = int(obs.get("recall_margin", 0)), int(obs.get("recall_margin_cost", 0))
+    return (m, c) if m and c else (0, 0)  # as SensorConfig.recall_margins
 
 
 def tables_summary(meta: dict, path: str) -> str:
     """The start-up line about the Insurance tables: the station's regions and forecast only
     when the table's keys hold the station vector."""
     obs = meta.get("observation", {})
+    margin, _ = recall_margin(meta)
     station = (f"regions {obs.get('regions')}, forecast {obs.get('forecast')}" if uses_station(meta)
                else "no station vector in its keys")
     return (f"Insurance policy: {meta['learner']} Q-tables from {path} ({meta.get('n_states', '?')} "
             f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station}"
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
             + (", around the water seen this episode" if uses_recall(meta) else "")
-            + (", {} cells off it".format(recall_margin(meta)[0]) if all(recall_margin(meta))
-               else "")
+            + (f", {margin} cells off it" if margin else "")
             + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
