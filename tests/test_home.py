@@ -52,6 +52,82 @@ def test_home_plan_by_hand():
     assert core.home_plan(free, far, 0, n, n) == (2, core.HOME_GAIN_CAP)
 
 
+def _straight_reference(win, zone, n):
+    """home_plan with ``straight``, written another way: a search back from the target, then
+    the robot's moves onto a cell one move from the robot and dist - 1 from the target."""
+    import math
+    c = n // 2
+
+    def bfs(s):
+        dist, q = {s: 0}, [s]
+        for cur in q:
+            cx, cy = cur
+            for a in core.HOME_ORDER:
+                dx, dy = core._DX[a], core._DY[a]
+                x, y = cx + dx, cy + dy
+                if not (0 <= x < n and 0 <= y < n) or (x, y) in dist or win[y * n + x]:
+                    continue
+                if dx and dy and win[cy * n + x] and win[y * n + cx]:
+                    continue
+                dist[(x, y)] = dist[cur] + 1
+                q.append((x, y))
+        return dist, q
+    there, order = bfs((c, c))
+    z = {p: zone[p[1] * n + p[0]] for p in order}
+    best = min(order, key=lambda p: (z[p], there[p], order.index(p)))
+    if z[best] >= z[(c, c)]:
+        return core.NO_WAY, 0
+    back, _ = bfs(best)
+    moves = [a for a in core.HOME_ORDER
+             if back.get((c + core._DX[a], c + core._DY[a]), -9) == there[best] - 1
+             and there.get((c + core._DX[a], c + core._DY[a])) == 1]
+    a = min(moves, key=lambda a: (math.hypot(best[0] - c - core._DX[a], best[1] - c - core._DY[a]),
+                                  core.HOME_ORDER.index(a)))
+    return a, int(min(z[(c, c)] - z[best], core.HOME_GAIN_CAP))
+
+
+def test_the_straight_tie_break_by_hand():
+    n = 5  # agent at (2, 2); the target (0, 1) is two moves away, W then NW or NW then W
+    zone = [10.0] * 25
+    zone[1 * 5 + 0] = 0.0
+    free = _win(["....."] * 5)
+    assert core.home_plan(free, zone, 0, n, n) == (6, 10)  # the search order: W first
+    assert core.home_plan(free, zone, 0, n, n, True) == (7, 10)  # NW ends nearer (0, 1)
+    # with (1, 1) closed, NW starts no shortest way: W again
+    assert core.home_plan(_win([".....", ".@...", ".....", ".....", "....."]), zone, 0, n, n,
+                          True) == (6, 10)
+    # the squeeze rule: with N and W closed, NW passes between them and is no move; the one
+    # shortest way left is SW, NW, N (3 moves)
+    squeeze = _win([".....", "..@..", ".@...", ".....", "....."])
+    assert core.home_plan(squeeze, zone, 0, n, n, True) == (5, 10)
+    assert core.home_plan(squeeze, zone, 0, n, n) == (5, 10)
+    with pytest.raises(ValueError, match="home_straight .* needs home"):
+        SensorConfig(home_straight=True)
+
+
+def test_the_straight_tie_break_agrees_with_a_search_back_and_with_the_kernel():
+    kernel = pytest.importorskip("segway_agent.kernel")
+    if not kernel.available():
+        pytest.skip("numba is off")
+    rng = np.random.default_rng(3)
+    differ = 0
+    for trial in range(400):
+        n = int(rng.choice([5, 7, 8]))
+        win = bytes(rng.choice([0, 0, 0, 0, 1, 2], n * n).tolist())
+        win = win[:(n // 2) * n + n // 2] + b"\0" + win[(n // 2) * n + n // 2 + 1:]
+        zone = rng.integers(0, 12, n * n).astype(np.float64)
+        want = _straight_reference(win, zone.tolist(), n)
+        got = core.home_plan(win, zone.tolist(), 0, n, n, True)
+        assert got == want, (trial, n, win, zone)
+        arr = np.frombuffer(win, np.uint8)
+        assert tuple(int(v) for v in kernel._home_plan(arr, zone, 0, n, n, 1)) == want
+        plain = core.home_plan(win, zone.tolist(), 0, n, n)
+        assert tuple(int(v) for v in kernel._home_plan(arr, zone, 0, n, n, 0)) == plain
+        assert plain[1] == want[1]
+        differ += plain[0] != want[0]
+    assert differ > 20  # the tie-break changed the move in many of them
+
+
 def test_home_plan_reads_the_window_inside_a_padded_array():
     n, W = 3, 7
     zone = np.arange(7 * 7, dtype=np.float64)[::-1].copy()  # nearer home to the south-east

@@ -122,6 +122,13 @@ VARIANTS = {
         dict(scenario=dict(home=True, recall=True, recall_margin=3, recall_margin_cost=3,
                            density="dense", flood_type="E", ping_rate=0.3, reward_progress=0.0,
                            reward_progress_prior=0.1), learner=dict(backoff="home+compass")),
+    "the prior's straight tie-break with recall and a margin, dense, flood D": dict(
+        scenario=dict(home=True, recall=True, recall_margin=4, recall_margin_cost=6,
+                      home_straight=True, density="dense", flood_type="D"),
+        learner=dict(backoff="home+compass")),
+    "the prior's straight tie-break without recall, flood E": dict(
+        scenario=dict(home=True, home_straight=True, flood_type="E", ping_rate=0.3),
+        learner=dict(backoff="home+near")),
     "recall with a margin, flood A": dict(
         scenario=dict(home=True, recall=True, recall_margin=1, recall_margin_cost=10),
         learner=dict(backoff="home+compass")),

@@ -30,13 +30,13 @@ from nav_msgs.msg import OccupancyGrid
 from rclpy.executors import SingleThreadedExecutor
 
 from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map
+from hazard_sim.sensors import SENSOR_SETTINGS
 from hazard_sim.nodes.common import convert
 from hazard_sim.nodes.common.qos import LATCHED, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
-from segway_agent.nodes.agent import (DEFAULT_QTABLE, load_tables, recall_margin, uses_home,
-                                      uses_recall)
+from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables
 from segway_agent.policies import DEFAULT_MEMORY, AStarPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,12 +63,11 @@ def engine_replay(fail_at: int):
     bm = benchmark_map(32, "sparse", 0)
     # the agent's seed 0 breaks ties; its default loop-breaking memory (and the table's shield)
     learned, meta = load_tables(str(DEFAULT_QTABLE), 0, DEFAULT_MEMORY)
-    # the table's keys hold the map prior (with its memory of water and its margin round it):
-    # the world's keys then do too
-    margin, cost = recall_margin(meta)
-    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig(
-        home=uses_home(meta), recall=uses_recall(meta), recall_margin=margin,
-        recall_margin_cost=cost))
+    # the table's keys hold the map prior (with its memory of water, its margin round it, its
+    # tie-break): the world's keys then do too
+    obs = meta["observation"]
+    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig.from_dict(
+        {k: obs[k] for k in SENSOR_SETTINGS if k in obs}))
     sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
     w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
     astar = AStarPolicy(forecast=False)

@@ -26,7 +26,7 @@ def sensor_config(sc: Scenario) -> SensorConfig:
     return SensorConfig(window=sc.window, sonar_range=sc.sonar_range, regions=sc.regions,
                         forecast=sc.forecast, station=sc.station,
                         home=sc.home, recall=sc.recall, recall_margin=sc.recall_margin,
-                        recall_margin_cost=sc.recall_margin_cost)
+                        recall_margin_cost=sc.recall_margin_cost, home_straight=sc.home_straight)
 
 
 def reward_config(sc: Scenario) -> Rewards:

@@ -178,7 +178,7 @@ def window_search(win, n: int, order, dist, first, queue) -> int:
     return tail
 
 
-def home_plan(win, zone, z0: int, zs: int, n: int):
+def home_plan(win, zone, z0: int, zs: int, n: int, straight: bool = False):
     """The map prior of the observation: which way home is, on the robot's static map, through
     what it sees now.
 
@@ -190,33 +190,86 @@ def home_plan(win, zone, z0: int, zs: int, n: int):
 
     Returns ``(first move, gain)``: the action (0-7) of the path's first step and how many moves
     nearer the safe zone its end is (``zone`` at the robot minus at the target, capped at
-    ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. On an open map the
-    first move is the static shortest path's; where water stands on it, the way round it that
-    the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy arrays.
-    Here the search runs on Python lists; the kernel compiles :func:`window_search` and
-    :func:`home_target` and runs them on arrays."""
+    ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. The first step is the
+    search order's (orthogonal moves first), or with ``straight`` (``sensors.home_straight``)
+    :func:`straight_first`'s: among the first steps of all the shortest window paths to the
+    target, the one ending nearest it in straight-line distance (A*'s tie-break). On an open
+    map the first move is a static shortest path's; where water stands on it, the way round it
+    that the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy
+    arrays. Here the search runs on Python lists; the kernel compiles :func:`window_search`,
+    :func:`home_choice` and :func:`straight_first` and runs them on arrays."""
     nn = n * n
     dist, first, queue = [-1] * nn, [NO_WAY] * nn, [0] * nn
     tail = window_search(win, n, HOME_ORDER, dist, first, queue)
-    return home_target(zone, z0, zs, n, dist, first, queue, tail)
+    k, gain = home_choice(zone, z0, zs, n, dist, queue, tail)
+    if k == 0:
+        return NO_WAY, 0
+    if straight:
+        return straight_first(win, n, dist, queue, k, first), gain
+    return int(first[queue[k]]), gain
 
 
-def home_target(zone, z0: int, zs: int, n: int, dist, first, queue, tail: int):
-    """:func:`home_plan`'s choice among the ``tail`` cells :func:`window_search` reached."""
+def home_choice(zone, z0: int, zs: int, n: int, dist, queue, tail: int):
+    """:func:`home_plan`'s target among the ``tail`` cells :func:`window_search` reached:
+    ``(its index in queue, gain [moves])``, ``(0, 0)`` when no reached cell is nearer home."""
     c = n // 2
     z_here = zone[z0 + c * zs + c]
-    best = queue[0]
+    kbest = 0
     zbest = z_here
     dbest = 0
     for k in range(1, tail):
         j = queue[k]
         zj = zone[z0 + (j // n) * zs + j % n]
         if zj < zbest or (zj == zbest and dist[j] < dbest):
-            best, zbest, dbest = j, zj, dist[j]
-    if best == queue[0]:
-        return NO_WAY, 0
-    gain = z_here - zbest
-    return int(first[best]), int(min(gain, HOME_GAIN_CAP))
+            kbest, zbest, dbest = k, zj, dist[j]
+    if kbest == 0:
+        return 0, 0
+    return kbest, int(min(z_here - zbest, HOME_GAIN_CAP))
+
+
+def straight_first(win, n: int, dist, queue, kbest: int, mask) -> int:
+    """The first step (action 0-7) toward the window cell ``queue[kbest]`` that
+    :func:`window_search` reached: among the robot's moves that start a shortest window path to
+    it, the one whose end cell is nearest it in straight-line distance, ties to ``HOME_ORDER``.
+    ``mask`` (``n * n`` ints, overwritten) receives per cell the bit set of such first moves;
+    it is filled in the search's order, predecessors (``dist`` one less, the move allowed as
+    the search allows it) first."""
+    c = n // 2
+    start = c * n + c
+    mask[start] = 0
+    for k in range(1, kbest + 1):
+        j = queue[k]
+        jy = j // n
+        jx = j - jy * n
+        want = dist[j] - 1
+        m = 0
+        for a in range(8):  # the move a from cell p onto j
+            px = jx - _DX[a]
+            py = jy - _DY[a]
+            if px < 0 or px >= n or py < 0 or py >= n:
+                continue
+            p = py * n + px
+            if dist[p] != want:
+                continue
+            if _DX[a] != 0 and _DY[a] != 0 and win[py * n + jx] != 0 and win[jy * n + px] != 0:
+                continue
+            m |= (1 << a) if p == start else mask[p]
+        mask[j] = m
+    t = queue[kbest]
+    ty = t // n
+    tx = t - ty * n
+    m = mask[t]
+    best = NO_WAY
+    dbest = 0
+    for o in range(8):
+        a = HOME_ORDER[o]
+        if (m >> a) & 1:
+            ex = tx - c - _DX[a]
+            ey = ty - c - _DY[a]
+            d = ex * ex + ey * ey
+            if best == NO_WAY or d < dbest:
+                best, dbest = a, d
+    return best
 
 
 def west_plan(win, n: int):

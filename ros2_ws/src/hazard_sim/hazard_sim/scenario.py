@@ -39,7 +39,7 @@ MAP_EDGES = ("west", "east", "north", "south")  # a map file's safe and start ba
 # settings added after results were cached: left out of to_dict() at their defaults, so a
 # configuration's record (and every cached result's signature) stays what it was
 LATER_SETTINGS = ("safe_edge", "start_edge", "home", "recall", "reward_progress_prior",
-                  "recall_margin", "recall_margin_cost")
+                  "recall_margin", "recall_margin_cost", "home_straight")
 SPREADS = ("euclidean", "geodesic")
 DENSITY_NAMES = ("sparse", "dense")
 GROUPS = ("map", "flood", "sensors", "episode", "rewards")
@@ -236,6 +236,11 @@ class Scenario:
     # prior then falls back to the static distances), so a large cost would hide ways home
     recall_margin_cost: int = _s(0, "extra cost of a move onto a cell within recall_margin of "
                                  "water seen", "sensors", "moves", 0, 20, zero="no margin")
+    home_straight: bool = _s(False, "the map prior's first move: among the first steps of all "
+                             "the shortest ways to its target in the window, the one ending "
+                             "nearest the target in straight-line distance, A*'s tie-break "
+                             "(hazard_sim.core.straight_first; needs home; default false: the "
+                             "search order's, orthogonal moves first)", "sensors")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")

@@ -38,7 +38,7 @@ SONAR_DIRECTIONS = ("north", "east", "south", "west")
 PLAN_ORDER = core.WEST_ORDER  # west_plan's move order: W, NW, SW, N, S, NE, SE, E
 
 
-OMITTED_UNSET = ("home", "recall", "recall_margin", "recall_margin_cost")
+OMITTED_UNSET = ("home", "recall", "recall_margin", "recall_margin_cost", "home_straight")
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,7 @@ class SensorConfig:
     recall: bool = SETTINGS["recall"].default
     recall_margin: int = SETTINGS["recall_margin"].default
     recall_margin_cost: int = SETTINGS["recall_margin_cost"].default
+    home_straight: bool = SETTINGS["home_straight"].default
 
     def __post_init__(self) -> None:
         for f in fields(self):  # ranges: hazard_sim.scenario
@@ -68,6 +69,9 @@ class SensorConfig:
             raise ValueError(f"sensor recall_margin {self.recall_margin} / recall_margin_cost "
                              f"{self.recall_margin_cost} keep the way home off the water seen: "
                              f"they need recall true (set both to 0, or recall true)")
+        if self.home_straight and not self.home:
+            raise ValueError("sensor home_straight is the map prior's tie-break: it needs home "
+                             "true (got home_straight true, home false)")
 
     @property
     def recall_margins(self) -> tuple[int, int]:
@@ -84,8 +88,8 @@ class SensorConfig:
             (2 if self.home else 0)
 
     def to_dict(self) -> dict:
-        """The fields as plain data; ``home``, ``recall`` and the margin only when set (files
-        before them stay as they were, and read as false / 0)."""
+        """The fields as plain data; ``home``, ``recall``, the margin and ``home_straight`` only
+        when set (files before them stay as they were, and read as false / 0)."""
         return {f.name: (bool(v) if isinstance(v, bool) else int(v))
                 for f in fields(self) for v in [getattr(self, f.name)]
                 if f.name not in OMITTED_UNSET or v}
@@ -94,6 +98,10 @@ class SensorConfig:
     def from_dict(cls, data: dict) -> "SensorConfig":
         check_known(cls, data, "sensor parameter")
         return cls(**data)
+
+
+#: every sensor setting's name, as the observation record of a Q-table spells it
+SENSOR_SETTINGS = tuple(f.name for f in fields(SensorConfig))
 
 
 def sonar_table(obstacles: np.ndarray, max_range: int) -> np.ndarray:

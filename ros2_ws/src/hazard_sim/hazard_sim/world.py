@@ -193,10 +193,12 @@ class MapPrior:
     :meth:`observe` with every tick's window (the memory of water); :meth:`clear` (or a new
     ``MapPrior``) starts an episode. ``obstacles`` / ``safe``: ``bool (h, w)``; windows are
     ``uint8 (n, n)`` codes with the robot at ``[n//2, n//2]``; cells ``(x, y)``. ``window``: the
-    side ``n`` if known now, else taken from the first window."""
+    side ``n`` if known now, else taken from the first window. ``margin``, ``margin_cost``,
+    ``straight``: ``sensors.recall_margin``, ``recall_margin_cost``, ``home_straight``."""
 
     def __init__(self, obstacles: np.ndarray, safe: np.ndarray, recall: bool = False,
-                 window: int | None = None, margin: int = 0, margin_cost: int = 0) -> None:
+                 window: int | None = None, margin: int = 0, margin_cost: int = 0,
+                 straight: bool = False) -> None:
         self.obstacles, self.safe = np.asarray(obstacles, bool), np.asarray(safe, bool)
         if self.obstacles.shape != self.safe.shape or self.obstacles.ndim != 2:
             raise ValueError(f"map_prior: equal 2-D map layers, got obstacles "
@@ -206,6 +208,7 @@ class MapPrior:
         # (either one 0: no margin, as SensorConfig.recall_margins reads them)
         self.margin, self.margin_cost = ((int(margin), int(margin_cost)) if margin and margin_cost
                                          else (0, 0))
+        self.straight = bool(straight)  # sensors.home_straight: A*'s tie-break for the first move
         self._n: int | None = None
         if window is not None:
             self._setup(int(window))
@@ -288,7 +291,7 @@ class MapPrior:
         """The two bytes at ``cell`` seeing ``window`` (observe the window first with recall)."""
         window, n, r, c = self._frame(window, cell)
         return bytes(core.home_plan(window.tobytes(), self.distances(cell), r * self._W + c,
-                                    self._W, n))
+                                    self._W, n, self.straight))
 
 
 def map_prior(obstacles: np.ndarray, safe: np.ndarray, window: np.ndarray, cell) -> bytes:
@@ -356,7 +359,8 @@ class HazardWorld:
                                                        gmap.safe.tobytes(), gmap.shape, p)
         # the map prior and its memory of water (sensors.home / recall)
         self._prior = (MapPrior(gmap.obstacles, gmap.safe, self.sensors.recall, n,
-                                *self.sensors.recall_margins) if self._home else None)
+                                *self.sensors.recall_margins, straight=self.sensors.home_straight)
+                       if self._home else None)
         self._safe_cells = np.argwhere(gmap.safe)[:, ::-1]
         self.arrival = np.full(gmap.shape, NEVER, np.int32)
         self.tick = 0
@@ -581,7 +585,8 @@ class HazardWorld:
         if self._use_station:
             k += self.station.vector_bytes(self.tick)
         if self._home:
-            k += bytes(core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n))
+            k += bytes(core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n,
+                                      self.sensors.home_straight))
         return k
 
     def home_plan(self) -> tuple[int, int]:
@@ -593,7 +598,8 @@ class HazardWorld:
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
         win = self._code[r:r + self._n, c:c + self._n].tobytes()
-        return core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n)
+        return core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n,
+                              self.sensors.home_straight)
 
     def hazard_mask(self) -> np.ndarray:
         """``bool (h, w)``: cells that are hazard now."""

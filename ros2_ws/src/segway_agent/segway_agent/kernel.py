@@ -108,7 +108,8 @@ WORLD_SETTINGS: dict[str, tuple | None] = {
     **{"flood." + n: ANY for n in ("kind", "speed", "onset", "edge", "ping_rate", "max_radius",
                                    "spread")},
     **{"sensors." + n: ANY for n in ("window", "sonar_range", "regions", "forecast", "station",
-                                     "home", "recall", "recall_margin", "recall_margin_cost")},
+                                     "home", "recall", "recall_margin", "recall_margin_cost",
+                                     "home_straight")},
     **{"rewards." + n: ANY for n in ("success", "failure", "step", "blocked", "timeout",
                                      "progress", "progress_prior", "potential",
                                      "potential_gamma")},
@@ -450,6 +451,7 @@ class CellWorlds(NamedTuple):
     recall: bool          # the map prior remembers the water seen (hazard_sim.core.recall_*)
     margin: int           # sensors.recall_margin [cells] (0 when recall_margin_cost is 0)
     margin_cost: int      # sensors.recall_margin_cost [moves]
+    straight: bool        # sensors.home_straight: the prior's first move by A*'s tie-break
     far: float            # what a cut-off cell's zone distance reads [moves]
 
 
@@ -585,7 +587,7 @@ class WorldArrays:
             use_station=bool(v0.use_station), kk=int(kk), forecast=int(v0.forecast),
             max_steps=int(v0.max_steps), nA=len(ACTIONS), onset=int(v0.onset),
             home=bool(v0.home), recall=bool(worlds[0].sensors.recall),
-            margin=int(margin), margin_cost=int(margin_cost),
+            margin=int(margin), margin_cost=int(margin_cost), straight=bool(sc.home_straight),
             far=float(UNREACHABLE_DISTANCE * (w + h)))
 
     def _padded(self, field, fill=NEVER):
@@ -765,7 +767,7 @@ def _add_home(buf, L, static, saf, zone, rc, rst, i, W, n, half, far):
     zuse = zone
     if rst[2]:
         zuse = _recall(buf, static, saf, zone, rc, rst, i, r0, W, n, far)
-    a, g = _home_plan(buf, zuse, r0, W, n)
+    a, g = _home_plan(buf, zuse, r0, W, n, rst[6])
     buf[L] = a
     buf[L + 1] = g
     return L + 2
@@ -780,7 +782,8 @@ def _sonar_bin(v):
 # the engine's window search and the two plans' choices (hazard_sim.core), compiled
 _window_search = njit(cache=True)(core.window_search)
 _west_target = njit(cache=True)(core.west_target)
-_home_target = njit(cache=True)(core.home_target)
+_home_choice = njit(cache=True)(core.home_choice)
+_straight_first = njit(cache=True)(core.straight_first)
 _wet_ring = njit(cache=True)(core.wet_ring)
 _WEST_ORDER = core.WEST_ORDER
 _HOME_ORDER = core.HOME_ORDER
@@ -812,11 +815,16 @@ def _water_dirs(wet, c):
 
 
 @njit(cache=True)
-def _home_plan(win, zone, z0, zs, n):
+def _home_plan(win, zone, z0, zs, n, straight):
     """:func:`hazard_sim.core.home_plan`: the map prior."""
     dist, first, queue = _work(n * n)
     tail = _window_search(win, n, _HOME_ORDER, dist, first, queue)
-    return _home_target(zone, z0, zs, n, dist, first, queue, tail)
+    k, gain = _home_choice(zone, z0, zs, n, dist, queue, tail)
+    if k == 0:
+        return core.NO_WAY, 0
+    if straight:
+        return _straight_first(win, n, dist, queue, k, first), gain
+    return first[queue[k]], gain
 
 
 _open_moves = njit(cache=True)(core.open_moves)  # the shield's open moves
@@ -827,13 +835,14 @@ _recall_distance = njit(cache=True)(core.recall_distance)
 @njit(cache=True)
 def _recall_work(cw):
     """:func:`_recall`'s memory and scratch (``rc``, ``rst``; one-element dummies without
-    recall)."""
+    recall); ``rst[6]``: the prior's ``straight`` tie-break (:func:`_add_home`)."""
     P = cw.static.shape[1] if cw.recall else 1
     H = 9 * P if cw.margin_cost else 1  # the margin's Dijkstra heap
-    rst = np.zeros(6, np.int64)
+    rst = np.zeros(7, np.int64)
     rst[2] = 1 if cw.recall else 0
     rst[4] = cw.margin
     rst[5] = cw.margin_cost
+    rst[6] = 1 if cw.straight else 0
     return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64),
             np.zeros(H, np.float64), np.zeros(H, np.int64)), rst
 
@@ -844,7 +853,7 @@ def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
     (``rc[0]``: seen, one per padded cell), the distances without it (``rc[1]``) recomputed
     when a newly seen cell was on a way home; the static ``zone`` until then and where the
     robot (padded cell ``i``) is cut off. ``rst`` = [dirty, recomputed, on, whether the key
-    read ``rc[1]``, margin, margin cost]; a new episode sets ``rc[0]`` and ``rst[:2]`` to 0.
+    read ``rc[1]``, margin, margin cost, straight]; a new episode sets ``rc[0]`` and ``rst[:2]`` to 0.
     ``rc[3]``, ``rc[4]``: the margin's heap scratch."""
     seen = rc[0]
     known = rc[1]

@@ -42,7 +42,8 @@ import numpy as np
 
 from hazard_sim.fileio import atomic_write_bytes, read_bounded, signals_deferred
 from hazard_sim.schemas import SchemaError, parse_json
-from hazard_sim.sensors import SensorConfig, key_abstraction
+from hazard_sim.scenario import SETTINGS
+from hazard_sim.sensors import OMITTED_UNSET, SENSOR_SETTINGS, SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS
 
 from .learners import LEARNERS, TabularLearner
@@ -338,11 +339,10 @@ def _key_size(obs: dict) -> int | None:
 def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
     """Raise naming every field where the file's observation configuration differs."""
     # files before the station option carry the station; files before the map prior lack it
-    got = {"station": True, "home": False, "recall": False, "recall_margin": 0,
-           "recall_margin_cost": 0, **meta.get("observation", {})}
+    unset = {k: SETTINGS[k].default for k in OMITTED_UNSET}
+    got = {"station": True, **unset, **meta.get("observation", {})}
     # a table with the map prior (or its memory of water) fits only worlds with it
-    expected = {"home": False, "recall": False, "recall_margin": 0, "recall_margin_cost": 0,
-                **expected}
+    expected = {**unset, **expected}
     diffs = [f"{k}: file has {got.get(k)!r}, expected {v!r}" for k, v in sorted(expected.items())
              if got.get(k) != v]
     if diffs:
@@ -430,9 +430,7 @@ def _load(z, path, expect_observation, expect_learner):
     if config.backoff != "none":  # the back-off levels' keys come from the observation
         try:
             obs = meta["observation"]
-            keys = ("window", "sonar_range", "regions", "forecast", "station", "home", "recall",
-                    "recall_margin", "recall_margin_cost")
-            sensors = SensorConfig.from_dict({k: obs[k] for k in keys if k in obs})
+            sensors = SensorConfig.from_dict({k: obs[k] for k in SENSOR_SETTINGS if k in obs})
             abstraction = key_abstraction(config.backoff, sensors)
         except (TypeError, ValueError, KeyError) as exc:
             raise QTableError(f"{path}: bad observation configuration ({exc})") from None

@@ -168,6 +168,7 @@ class Observation(BaseModel):
     recall: StrictBool = None  # type: ignore[assignment]  # missing: no memory of water (false)
     recall_margin: _setting("recall_margin") = None  # type: ignore[valid-type]  # missing: 0
     recall_margin_cost: _setting("recall_margin_cost") = None  # type: ignore[valid-type]
+    home_straight: StrictBool = None  # type: ignore[assignment]  # missing: false
 
     @model_validator(mode="after")
     def _complete(self):

@@ -40,7 +40,7 @@ from hazard_sim.generator import BENCHMARK_MAPS_PER_DENSITY, BenchmarkMap, bench
 from hazard_sim.fileio import atomic_write_bytes, atomic_write_text
 from hazard_sim.scenario import Scenario
 from hazard_sim.schemas import read_json
-from hazard_sim.sensors import SensorConfig, key_abstraction
+from hazard_sim.sensors import SENSOR_SETTINGS, SensorConfig, key_abstraction
 from hazard_sim.world import N_ACTIONS, HazardWorld, Rewards, Status
 
 from .learners import (DEFAULT_LEARNER, LEARNERS, LearnerConfig, TabularLearner,  # noqa: F401
@@ -65,9 +65,7 @@ def table_scenario(meta: dict) -> Scenario:
         old = cfg.get("rewards", {}) if isinstance(cfg.get("rewards"), dict) else {}
         base = Scenario(**{"reward_" + k: v for k, v in old.items()})
     obs = {"station": True, **meta.get("observation", {})}  # older files carry the station
-    return base.with_(**{k: obs[k] for k in ("window", "sonar_range", "regions", "forecast",
-                                             "station", "home", "recall", "recall_margin",
-                                             "recall_margin_cost") if k in obs})
+    return base.with_(**{k: obs[k] for k in SENSOR_SETTINGS if k in obs})
 
 
 @dataclass(frozen=True)

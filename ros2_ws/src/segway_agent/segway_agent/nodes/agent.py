@@ -108,6 +108,12 @@ def recall_margin(meta: dict) -> tuple[int, int]:
     return (m, c) if m and c else (0, 0)  # as SensorConfig.recall_margins
 
 
+def uses_straight(meta: dict) -> bool:
+    """Whether the table's map prior takes A*'s tie-break for its first move
+    (``sensors.home_straight``)."""
+    return bool(meta.get("observation", {}).get("home_straight", False))
+
+
 def tables_summary(meta: dict, path: str) -> str:
     """The start-up line about the Insurance tables: the station's regions and forecast only
     when the table's keys hold the station vector."""
@@ -451,7 +457,8 @@ class AgentNode(Node):
                     np.array_equal(p.obstacles, obst) and np.array_equal(p.safe, safe)):
                 # a new episode, or another map: what was seen on the old one says nothing
                 self._prior = MapPrior(obst, safe, uses_recall(self.table_meta), None,
-                                       *recall_margin(self.table_meta))
+                                       *recall_margin(self.table_meta),
+                                       straight=uses_straight(self.table_meta))
             self._prior_src = src
         if self._prior_tick != t:
             prox = self.latest["proximity"]

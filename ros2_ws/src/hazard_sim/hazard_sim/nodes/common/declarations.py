@@ -43,7 +43,7 @@ def node_setting(name: str, default, help: str, unit: str = "", low=None, high=N
 STATION_OWN = ("regions", "forecast")
 # whether the robot's key holds the station vector (or the map prior) is a fact of its Q-table (the agent reads
 # it from the file); the world and the station publish the same either way
-KEY_ONLY = ("station", "home", "recall", "recall_margin", "recall_margin_cost")
+KEY_ONLY = ("station", "home", "recall", "recall_margin", "recall_margin_cost", "home_straight")
 
 #: The world node: the scenario (less the station's settings and the rewards) and its own.
 WORLD: list[Setting] = ros_parameters(("map", "flood", "sensors", "episode"),
