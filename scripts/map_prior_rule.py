@@ -12,11 +12,14 @@ draws as ``transfer score`` (``transfer.evaluate_maps``); one CSV row per cell.
 
 ``--recall``: the map prior with its memory of water (the sensor setting ``recall``); without
 it, the static map's. ``--margin M --margin-cost C``: with recall, its way home keeps off the
-water seen (``recall_margin`` / ``recall_margin_cost``). ``--streets``: also the 256x256 dense
-``streets`` cells under floods E and A (the city proxy; 10 pairs per map there)::
+water seen (``recall_margin`` / ``recall_margin_cost``). ``--straight``: its first move by
+A*'s tie-break (``home_straight``; without it, the search order's). ``--streets``: also the
+256x256 dense ``streets`` cells under floods E and A (the city proxy; 10 pairs per map there)::
 
     python scripts/map_prior_rule.py --recall --streets --margin 0 4 4 --margin-cost 0 3 6 \\
         --out docs/insurance-transfer/validation-map-prior-rule-margin.csv
+    python scripts/map_prior_rule.py --recall --streets --margin 4 --margin-cost 6 --straight \\
+        --out docs/insurance-transfer/validation-map-prior-rule-straight.csv
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ def main(argv=None) -> int:
                     help="recall_margin [cells], one run per value (with --margin-cost)")
     ap.add_argument("--margin-cost", type=int, nargs="+", default=[0],
                     help="recall_margin_cost [moves], paired with --margin")
+    ap.add_argument("--straight", action="store_true",
+                    help="the prior's first move by A*'s tie-break (home_straight)")
     ap.add_argument("--streets", action="store_true",
                     help="also the 256x256 dense streets cells (E, A)")
     ap.add_argument("--out", type=Path)
@@ -78,11 +83,12 @@ def main(argv=None) -> int:
                 maps = map_set(args.split, size, density, args.maps, style)
                 sc = base.with_(window=window, size=size, density=density, flood_type=flood,
                                 recall=args.recall, recall_margin=margin if args.recall else 0,
-                                recall_margin_cost=cost if args.recall else 0)
+                                recall_margin_cost=cost if args.recall else 0,
+                                home_straight=args.straight)
                 ev = evaluate_maps(MapPriorRule, sc, maps, pairs=pairs, seed=0, kernel=False)
                 method = ("map-prior rule" + (", recall" if args.recall else "")
                           + (f", margin {margin} cost {cost}" if args.recall and margin and cost
-                             else ""))
+                             else "") + (", A*'s tie-break" if args.straight else ""))
                 rows.append({"split": args.split, "window": window, "style": style,
                              "size": size, "density": density, "flood": flood, "method": method,
                              "success_rate": round(ev.rate, 4), "episodes": ev.episodes})

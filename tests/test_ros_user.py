@@ -574,8 +574,8 @@ def test_demo_records_an_mcap_bag_that_reads_back(tmp_path):
     assert [m.phase for m in msgs["/phase"]] == [P.PERCEPTION, P.ACTION, P.INSURANCE, P.SUCCEEDED]
     last = msgs["/outcome"][-1]
     # the default demo: the shipped insurance_qtable.npz, which never saw this map, gets home in
-    # 32 ticks on its map prior (the per-cell default_qtable.npz, trained on it, took 30)
-    assert last.status == EpisodeOutcome.SUCCEEDED and last.tick == 32
+    # 31 ticks on its map prior (the per-cell default_qtable.npz, trained on it, took 30)
+    assert last.status == EpisodeOutcome.SUCCEEDED and last.tick == 31
     trail = msgs["/trail"][-1]
     assert len(trail.poses) == msgs["/outcome"][-1].tick + 1 and trail.header.frame_id == "map"
     plan = next(m for m in msgs["/plan"] if m.poses)

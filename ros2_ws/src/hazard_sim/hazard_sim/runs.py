@@ -28,7 +28,7 @@ SEED = Setting(
     tools=(("figure", 3, "docs/floods.png, the engine page's picture of the five floods, is "
             "drawn with seed 3 (the command in docs/engine.md gives no --seed)"),
            ("demo", 1, "the documented demo run (docs/demo.gif, docs/insurance-transfer.md: "
-            "sensors failing at tick 12, success at tick 32) is seed 1's episode")))
+            "sensors failing at tick 12, success at tick 31) is seed 1's episode")))
 SEEDS = Setting(
     "seeds", int, (SEED.default,), "training seeds: every learned method trains once per seed",
     "run", low=0, high=MAX_SEED, many=True,

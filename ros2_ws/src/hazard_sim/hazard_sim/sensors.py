@@ -71,7 +71,8 @@ class SensorConfig:
                              f"they need recall true (set both to 0, or recall true)")
         if self.home_straight and not self.home:
             raise ValueError("sensor home_straight is the map prior's tie-break: it needs home "
-                             "true (got home_straight true, home false)")
+                             "true (got home_straight true, home false; set home_straight "
+                             "false too, or home true)")
 
     @property
     def recall_margins(self) -> tuple[int, int]:
