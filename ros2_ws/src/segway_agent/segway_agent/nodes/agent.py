@@ -126,6 +126,7 @@ def tables_summary(meta: dict, path: str) -> str:
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
             + (", around the water seen this episode" if uses_recall(meta) else "")
             + (f", {margin} cells off it" if margin else "")
+            + (", first steps as A* breaks ties" if uses_straight(meta) else "")
             + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
