@@ -350,3 +350,36 @@ def test_the_kernel_reads_no_private_world_attribute():
     src = inspect.getsource(kernel)
     assert re.findall(r"\b(?:wd|w0|world|station|stn|v0|v)\._\w+", src) == []
     assert "view()" in src
+
+
+@pytest.mark.parametrize("backoff", [b for b in kernel._LEVEL_KINDS if b != "none"])
+def test_every_back_off_key_is_the_same_in_python_and_on_the_kernel(backoff):
+    """The back-off keys are hazard_sim.core.level_key on both sides; what each side computes
+    for it (the water directions from bytes, or from the wet rows and columns the kernel's key
+    writer noted) must agree, on random windows of every side the settings allow."""
+    from hazard_sim.sensors import SensorConfig, key_abstraction
+    rng = np.random.default_rng(7)
+    for n in (3, 5, 8, 9):
+        cfg = SensorConfig(window=n, home=backoff.startswith("home"))
+        levels = key_abstraction(backoff, cfg)
+        kinds = kernel.level_kinds(backoff)
+        for _ in range(200):
+            win = rng.choice(np.array([0, 0, 0, 1, 2], np.uint8), n * n)
+            win[(n // 2) * n + n // 2] = 0
+            key = win.tobytes() + bytes(rng.integers(1, 12, 4).tolist())
+            if cfg.home:
+                key += bytes((int(rng.integers(9)), int(rng.integers(16))))
+            rows = cols = 0
+            for r in range(n):
+                for c in range(n):
+                    if win[r * n + c] == 2:
+                        rows |= 1 << r
+                        cols |= 1 << c
+            wet = np.array([rows, cols], np.uint64)
+            src = np.frombuffer(key, np.uint8)
+            out = np.zeros(n * n + 16, np.uint8)
+            got = []
+            for kind in kinds:
+                L = kernel._level_key(kind, src, n, out, wet, len(key) - 2)
+                got.append(out[:L].tobytes())
+            assert tuple(got) == levels(key), (n, key)

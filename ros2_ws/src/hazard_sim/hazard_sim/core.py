@@ -304,6 +304,102 @@ def west_target(n: int, dist, first, queue, tail: int):
     return int(first[best]), c - best % n
 
 
+# the kinds of back-off key (:func:`level_key`; ``hazard_sim.sensors.key_abstraction``'s levels)
+LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = \
+    1, 2, 3, 4, 5, 6, 7
+#: a back-off choice's levels, finest first
+LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
+               "layout+near": (LEVEL_LAYOUT, LEVEL_NEAR), "route": (LEVEL_ROUTE,),
+               "route+near": (LEVEL_ROUTE, LEVEL_NEAR), "plan": (LEVEL_PLAN,),
+               "plan+near": (LEVEL_PLAN, LEVEL_NEAR),
+               "plan+heading": (LEVEL_PLAN, LEVEL_HEADING), "home": (LEVEL_HOME,),
+               "home+near": (LEVEL_HOME, LEVEL_NEAR),
+               "home+compass": (LEVEL_HOME, LEVEL_COMPASS)}
+HAZARD_CELL = 2  # a window code: water (0 free, 1 obstacle)
+
+
+def sonar_bins(src, nn: int) -> int:
+    """The sonar-bins byte of an observation key, whose 4 ranges N, E, S, W [cells] are at
+    ``src[nn:nn + 4]``: each range's bin (1 -> 0, 2-3 -> 1, 4-7 -> 2, 8+ -> 3), 2 bits per
+    direction from bit 0."""
+    b = 0
+    for d in range(4):
+        v = src[nn + d]
+        b |= (0 if v <= 1 else (1 if v <= 3 else (2 if v <= 7 else 3))) << (2 * d)
+    return b
+
+
+def level_key(kind: int, src, n: int, out, wd: int, ring: int, fa: int, prog: int, bins: int,
+              hoff: int) -> int:
+    """The back-off key of kind ``kind`` (``LEVEL_*``) of the observation key ``src`` into
+    ``out``; returns its length [bytes]. ``src``: the ``n x n`` window codes (row-major, the
+    robot at ``(n // 2, n // 2)``), then the 4 sonar ranges N, E, S, W; with the map prior its
+    two bytes at ``src[hoff:hoff + 2]``. What the caller has at hand already: ``wd`` the
+    water-directions byte (bit 0 water in a window row north of the robot's, 1 east of its
+    column, 2 south, 3 west), ``ring`` :func:`wet_ring` (read by ``heading`` / ``compass``),
+    ``fa``, ``prog`` :func:`west_plan` (read by ``plan`` / ``heading``), ``bins``
+    :func:`sonar_bins` (read by ``route``, ``plan``, ``home``). The levels, as
+    ``hazard_sim.sensors.key_abstraction`` documents them:
+
+    * ``near``: the 3 x 3 codes round the robot (clipped to the window), ``wd``;
+    * ``layout``: the window with water read as free, then ``near``;
+    * ``route``: ``near``, a byte of west-open rows (bit ``i``: window row ``c - 3 + i`` free
+      in every column west of the robot's), ``bins``;
+    * ``plan``: ``near``, ``fa``, ``prog``, ``bins``;
+    * ``heading``: ``fa``, ``prog``, ``wd``, ``ring``;
+    * ``home``: ``near``, the map prior's two bytes, ``bins``;
+    * ``compass``: the map prior's two bytes, ``wd``, ``ring``.
+
+    Plain Python on bytes (the engine's learners) and compiled on arrays by the kernel."""
+    c = n // 2
+    nn = n * n
+    L = 0
+    if kind == LEVEL_COMPASS or kind == LEVEL_HEADING:
+        out[0] = src[hoff] if kind == LEVEL_COMPASS else fa
+        out[1] = src[hoff + 1] if kind == LEVEL_COMPASS else prog
+        out[2] = wd
+        out[3] = ring
+        return 4
+    if kind == LEVEL_LAYOUT:
+        for j in range(nn):
+            v = src[j]
+            out[L] = 0 if v == HAZARD_CELL else v
+            L += 1
+    for r in range(max(0, c - 1), min(n, c + 2)):
+        for col in range(max(0, c - 1), min(n, c + 2)):
+            out[L] = src[r * n + col]
+            L += 1
+    out[L] = wd
+    L += 1
+    if kind == LEVEL_NEAR or kind == LEVEL_LAYOUT:
+        return L
+    if kind == LEVEL_PLAN:
+        out[L] = fa
+        out[L + 1] = prog
+        L += 2
+    elif kind == LEVEL_HOME:
+        out[L] = src[hoff]
+        out[L + 1] = src[hoff + 1]
+        L += 2
+    else:  # LEVEL_ROUTE
+        rows = 0
+        for i in range(7):  # window rows c-3 .. c+3, free west of the robot's column
+            r = c - 3 + i
+            if r < 0 or r >= n:
+                continue
+            clear = True
+            for col in range(c):
+                if src[r * n + col] != 0:
+                    clear = False
+                    break
+            if clear:
+                rows |= 1 << i
+        out[L] = rows
+        L += 1
+    out[L] = bins
+    return L + 1
+
+
 def wet_ring(win, n: int) -> int:
     """Bit ``a`` set when the robot's neighbour in action ``a``'s direction holds water (code 2
     in the ``n x n`` window ``win``; neighbours outside the window read dry)."""

@@ -209,8 +209,9 @@ def west_plan(win: bytes, n: int) -> tuple[int, int]:
 
 
 def sonar_bin(v: int) -> int:
-    """The ``route`` level's sonar bin of a range [cells]: 1 -> 0, 2-3 -> 1, 4-7 -> 2, 8+ -> 3."""
-    return 0 if v <= 1 else 1 if v <= 3 else 2 if v <= 7 else 3
+    """A sonar range's bin in the back-off keys [cells]: 1 -> 0, 2-3 -> 1, 4-7 -> 2, 8+ -> 3
+    (:func:`hazard_sim.core.sonar_bins`' rule, for one range)."""
+    return core.sonar_bins((v, 0, 0, 0), 0) & 3
 
 
 def key_abstraction(levels: str, cfg: SensorConfig):
@@ -253,26 +254,30 @@ def key_abstraction(levels: str, cfg: SensorConfig):
     ``plan+heading``, ``home``, ``home+near`` or ``home+compass``. Returns
     ``f(key) -> tuple of bytes``, one per level, finest first.
     """
-    names = levels.split("+")
     if levels not in KEY_LEVEL_CHOICES:
         raise ValueError(f"key levels must be one of {', '.join(KEY_LEVEL_CHOICES)}, "
                          f"got {levels!r}")
     if levels in HOME_LEVELS and not cfg.home:
         raise ValueError(f"key levels {levels!r} read the map prior: they need the sensor "
                          f"setting home true")
+    kinds = core.LEVEL_KINDS[levels]
     n = cfg.window
     c = n // 2
     nn = n * n
-    rows3 = [(r * n + max(0, c - 1), r * n + min(n, c + 2)) for r in range(max(0, c - 1), min(n, c + 2))]
-    (a0, b0), (a1, b1), (a2, b2) = (rows3 + [(0, 0)] * 3)[:3]
     north, south = c * n, (c + 1) * n
     west_cols, east_cols = tuple(range(c)), tuple(range(c + 1, n))
-    dry = bytes.maketrans(b"\x02", b"\x00")
     H = b"\x02"
-    dirs = [bytes((w,)) for w in range(16)]
+    plan = any(k in (core.LEVEL_PLAN, core.LEVEL_HEADING) for k in kinds)
+    binned = any(k in (core.LEVEL_ROUTE, core.LEVEL_PLAN, core.LEVEL_HOME) for k in kinds)
+    bin_of = [sonar_bin(v) for v in range(256)]  # core.sonar_bins' rule, looked up
+    ring = any(k in (core.LEVEL_HEADING, core.LEVEL_COMPASS) for k in kinds)
+    size = cfg.key_size
+    hoff = size - 2
+    out = bytearray(nn + 16)
 
-    def near(k: bytes) -> bytes:
-        win = k[:nn]
+    def water_dirs(win: bytes) -> int:
+        """``near``'s water-directions byte, on bytes (the kernel reads it off the wet rows and
+        columns it noted while it wrote the window)."""
         w = 0
         if H in win:
             if H in win[:north]:
@@ -287,79 +292,20 @@ def key_abstraction(levels: str, cfg: SensorConfig):
                 if H in win[j::n]:
                     w |= 8
                     break
-        return win[a0:b0] + win[a1:b1] + win[a2:b2] + dirs[w]
+        return w
 
-    route_rows = [(i, r * n) for i, r in enumerate(range(c - 3, c + 4)) if 0 <= r < n]
-    bins = bytes(sonar_bin(v) for v in range(256))
-    clear = bytes(c)  # c free cells
-    byte = [bytes((v,)) for v in range(256)]
-
-    def route(k: bytes) -> bytes:
-        win = k[:nn]
-        rows = 0
-        for i, r0 in route_rows:
-            if win[r0:r0 + c] == clear:
-                rows |= 1 << i
-        s0, s1, s2, s3 = (bins[v] for v in k[nn:nn + 4])
-        return near(k) + byte[rows] + byte[s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)]
-
-    def plan(k: bytes) -> bytes:
-        fa, prog = west_plan(k[:nn], n)
-        s0, s1, s2, s3 = (bins[v] for v in k[nn:nn + 4])
-        return near(k) + bytes((fa, prog, s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)))
-
-    def heading(k: bytes) -> bytes:
-        win = k[:nn]
-        fa, prog = west_plan(win, n)
-        return bytes((fa, prog, near(k)[-1], core.wet_ring(win, n)))
-
-    size = cfg.key_size
-
-    def prior(k: bytes) -> bytes:
-        if len(k) != size:  # a key without the map prior: its last bytes would be sonar
+    def abstraction(k: bytes) -> tuple:
+        if levels in HOME_LEVELS and len(k) != size:  # without the prior, its bytes are sonar
             raise ValueError(f"key levels {levels!r} read the map prior: a key of {size} bytes "
                              f"(window {n}, home true), got {len(k)}")
-        return k[-2:]
-
-    def home(k: bytes) -> bytes:
-        s0, s1, s2, s3 = (bins[v] for v in k[nn:nn + 4])
-        return near(k) + prior(k) + byte[s0 | (s1 << 2) | (s2 << 4) | (s3 << 6)]
-
-    def compass(k: bytes) -> bytes:
-        return prior(k) + bytes((near(k)[-1], core.wet_ring(k, n)))
-
-    if names == ["home"]:
-        return lambda k: (home(k),)
-    if names == ["home", "near"]:
-        def home_near(k: bytes) -> tuple:
-            return (home(k), near(k))
-        return home_near
-    if names == ["home", "compass"]:
-        def home_compass(k: bytes) -> tuple:
-            return (home(k), compass(k))
-        return home_compass
-    if names == ["plan", "heading"]:
-        def plan_heading(k: bytes) -> tuple:
-            return (plan(k), heading(k))
-        return plan_heading
-    if names == ["plan"]:
-        return lambda k: (plan(k),)
-    if names == ["plan", "near"]:
-        def plan_near(k: bytes) -> tuple:
-            return (plan(k), near(k))
-        return plan_near
-    if names == ["near"]:
-        return lambda k: (near(k),)
-    if names == ["layout"]:
-        return lambda k: (k[:nn].translate(dry) + near(k),)
-    if names == ["route"]:
-        return lambda k: (route(k),)
-    if names == ["route", "near"]:
-        def route_near(k: bytes) -> tuple:
-            return (route(k), near(k))
-        return route_near
-
-    def both(k: bytes) -> tuple:
-        nr = near(k)
-        return (k[:nn].translate(dry) + nr, nr)
-    return both
+        win = k[:nn]
+        wd = water_dirs(win)
+        wr = core.wet_ring(win, n) if ring else 0
+        fa, prog = west_plan(win, n) if plan else (0, 0)
+        bins = 0
+        if binned:
+            s0, s1, s2, s3 = k[nn:nn + 4]
+            bins = bin_of[s0] | (bin_of[s1] << 2) | (bin_of[s2] << 4) | (bin_of[s3] << 6)
+        return tuple(bytes(out[:core.level_key(kind, k, n, out, wd, wr, fa, prog, bins, hoff)])
+                     for kind in kinds)
+    return abstraction

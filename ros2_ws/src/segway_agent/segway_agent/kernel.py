@@ -73,15 +73,10 @@ def njit(*args, **kwargs):
 
 _EMPTY = -1
 # what a back-off level's key is (hazard_sim.sensors.key_abstraction)
-LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = \
-    1, 2, 3, 4, 5, 6, 7
-_LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
-                "layout+near": (LEVEL_LAYOUT, LEVEL_NEAR), "route": (LEVEL_ROUTE,),
-                "route+near": (LEVEL_ROUTE, LEVEL_NEAR), "plan": (LEVEL_PLAN,),
-                "plan+near": (LEVEL_PLAN, LEVEL_NEAR),
-                "plan+heading": (LEVEL_PLAN, LEVEL_HEADING), "home": (LEVEL_HOME,),
-                "home+near": (LEVEL_HOME, LEVEL_NEAR),
-                "home+compass": (LEVEL_HOME, LEVEL_COMPASS)}
+LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = (
+    core.LEVEL_NEAR, core.LEVEL_LAYOUT, core.LEVEL_ROUTE, core.LEVEL_PLAN, core.LEVEL_HEADING,
+    core.LEVEL_HOME, core.LEVEL_COMPASS)
+_LEVEL_KINDS = core.LEVEL_KINDS
 CLOSED = -1  # a stamped field's obstacles and safe cells: below every arrival, read as never
 
 
@@ -773,10 +768,7 @@ def _add_home(buf, L, static, saf, zone, rc, rst, i, W, n, half, far):
     return L + 2
 
 
-@njit(cache=True)
-def _sonar_bin(v):
-    """:func:`hazard_sim.sensors.sonar_bin`."""
-    return 0 if v <= 1 else (1 if v <= 3 else (2 if v <= 7 else 3))
+_sonar_bins = njit(cache=True)(core.sonar_bins)
 
 
 # the engine's window search and the two plans' choices (hazard_sim.core), compiled
@@ -870,71 +862,25 @@ def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
     return zone
 
 
+_level_key_of = njit(cache=True)(core.level_key)
+
+
 @njit(cache=True)
 def _level_key(kind, src, n, out, wet, hoff):
     """Back-off key of kind ``kind`` of the exact key ``src`` (window ``src[:n*n]``, then the 4
-    sonar ranges; with the map prior, its two bytes at ``src[hoff:hoff + 2]``) into ``out``
-    (:func:`hazard_sim.sensors.key_abstraction`)."""
-    c = n // 2
-    L = 0
-    if kind == LEVEL_COMPASS:
-        out[0] = src[hoff]
-        out[1] = src[hoff + 1]
-        out[2] = _water_dirs(wet, c)
-        out[3] = _wet_ring(src, n)
-        return 4
-    if kind == LEVEL_HEADING:
+    sonar ranges; with the map prior, its two bytes at ``src[hoff:hoff + 2]``) into ``out``:
+    :func:`hazard_sim.core.level_key`, with the water directions read off ``wet`` (the wet rows
+    and columns :func:`_make_key` noted) and the other inputs computed only for the kinds that
+    read them."""
+    wd = _water_dirs(wet, n // 2)
+    ring = _wet_ring(src, n) if kind == LEVEL_HEADING or kind == LEVEL_COMPASS else 0
+    fa, prog = 0, 0
+    if kind == LEVEL_PLAN or kind == LEVEL_HEADING:
         fa, prog = _west_plan(src, n)
-        out[0] = fa
-        out[1] = prog
-        out[2] = _water_dirs(wet, c)
-        out[3] = _wet_ring(src, n)
-        return 4
-    if kind == LEVEL_LAYOUT:
-        for j in range(n * n):
-            v = src[j]
-            out[L] = 0 if v == HAZARD_CODE else v
-            L += 1
-    for r in range(max(0, c - 1), min(n, c + 2)):
-        for col in range(max(0, c - 1), min(n, c + 2)):
-            out[L] = src[r * n + col]
-            L += 1
-    out[L] = _water_dirs(wet, c)
-    L += 1
-    if kind == LEVEL_PLAN:
-        fa, prog = _west_plan(src, n)
-        out[L] = fa
-        out[L + 1] = prog
-        nn = n * n
-        out[L + 2] = (_sonar_bin(src[nn]) | (_sonar_bin(src[nn + 1]) << 2)
-                      | (_sonar_bin(src[nn + 2]) << 4) | (_sonar_bin(src[nn + 3]) << 6))
-        L += 3
-    if kind == LEVEL_HOME:
-        out[L] = src[hoff]
-        out[L + 1] = src[hoff + 1]
-        nn = n * n
-        out[L + 2] = (_sonar_bin(src[nn]) | (_sonar_bin(src[nn + 1]) << 2)
-                      | (_sonar_bin(src[nn + 2]) << 4) | (_sonar_bin(src[nn + 3]) << 6))
-        L += 3
-    if kind == LEVEL_ROUTE:
-        rows = 0
-        for i in range(7):  # window rows c-3 .. c+3 free west of the agent's column
-            r = c - 3 + i
-            if r < 0 or r >= n:
-                continue
-            clear = True
-            for col in range(c):
-                if src[r * n + col] != 0:
-                    clear = False
-                    break
-            if clear:
-                rows |= 1 << i
-        out[L] = rows
-        nn = n * n
-        out[L + 1] = (_sonar_bin(src[nn]) | (_sonar_bin(src[nn + 1]) << 2)
-                      | (_sonar_bin(src[nn + 2]) << 4) | (_sonar_bin(src[nn + 3]) << 6))
-        L += 2
-    return L
+    bins = 0
+    if kind == LEVEL_ROUTE or kind == LEVEL_PLAN or kind == LEVEL_HOME:
+        bins = _sonar_bins(src, n * n)
+    return _level_key_of(kind, src, n, out, wd, ring, fa, prog, bins, hoff)
 
 
 @njit(cache=True)
