@@ -105,27 +105,106 @@ def test_the_straight_tie_break_by_hand():
         SensorConfig(home_straight=True)
 
 
-def test_the_straight_tie_break_agrees_with_a_search_back_and_with_the_kernel():
-    kernel = pytest.importorskip("segway_agent.kernel")
-    if not kernel.available():
-        pytest.skip("numba is off")
-    rng = np.random.default_rng(3)
-    differ = 0
-    for trial in range(400):
+def _one_target(rows, target):
+    n = len(rows)
+    zone = [10.0] * (n * n)
+    zone[target[1] * n + target[0]] = 0.0
+    return _win(rows), zone, n
+
+
+def test_the_straight_tie_break_keeps_the_squeeze_rule_and_measures_straight_lines():
+    # robot (2, 2), target (2, 0): N then N is closed at (2, 1); NW then NE, or NE then NW.
+    # NE's second move, NW onto (2, 0), would pass between (2, 1) and (3, 0), both closed: the
+    # squeeze rule leaves NW, NE as the one shortest way (NE would win the tie by HOME_ORDER)
+    win, zone, n = _one_target(["...@.", "..@..", ".....", ".....", "....."], (2, 0))
+    assert core.home_plan(win, zone, 0, n, n, True) == (7, 10)
+    # robot (3, 3), target (0, 2), 4 moves: W and N both start a shortest way; W ends at
+    # (2, 3), sqrt 5 from the target, N at (3, 2), 3 away (a Manhattan tie, which N's place in
+    # HOME_ORDER would win)
+    win, zone, n = _one_target([".......", "....@@.", "T@@.~.@", ".@...@.", "...~@@.",
+                                "..~~...", "....~~."], (0, 2))
+    assert core.home_plan(win, zone, 0, n, n, True) == (6, 10)
+
+
+def _random_windows(count, seed=3):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
         n = int(rng.choice([5, 7, 8]))
         win = bytes(rng.choice([0, 0, 0, 0, 1, 2], n * n).tolist())
         win = win[:(n // 2) * n + n // 2] + b"\0" + win[(n // 2) * n + n // 2 + 1:]
-        zone = rng.integers(0, 12, n * n).astype(np.float64)
+        yield n, win, rng.integers(0, 12, n * n).astype(np.float64)
+
+
+def test_the_straight_tie_break_agrees_with_a_search_back_from_the_target():
+    differ = 0
+    for n, win, zone in _random_windows(400):
         want = _straight_reference(win, zone.tolist(), n)
-        got = core.home_plan(win, zone.tolist(), 0, n, n, True)
-        assert got == want, (trial, n, win, zone)
-        arr = np.frombuffer(win, np.uint8)
-        assert tuple(int(v) for v in kernel._home_plan(arr, zone, 0, n, n, 1)) == want
+        assert core.home_plan(win, zone.tolist(), 0, n, n, True) == want, (n, win, zone)
         plain = core.home_plan(win, zone.tolist(), 0, n, n)
-        assert tuple(int(v) for v in kernel._home_plan(arr, zone, 0, n, n, 0)) == plain
         assert plain[1] == want[1]
         differ += plain[0] != want[0]
     assert differ > 20  # the tie-break changed the move in many of them
+
+
+def test_the_compiled_map_prior_is_the_plain_one_with_and_without_the_tie_break():
+    kernel = pytest.importorskip("segway_agent.kernel")
+    if not kernel.available():
+        pytest.skip("numba is off")
+    for n, win, zone in _random_windows(400):
+        arr = np.frombuffer(win, np.uint8)
+        for straight in (0, 1):
+            want = core.home_plan(win, zone.tolist(), 0, n, n, bool(straight))
+            assert tuple(int(v) for v in kernel._home_plan(arr, zone, 0, n, n, straight)) == want
+
+
+def test_the_agents_map_prior_takes_the_tie_break_as_the_world_does():
+    from hazard_sim.world import MapPrior
+    sc = Scenario(home=True, recall=True, recall_margin=4, recall_margin_cost=6,
+                  home_straight=True, size=32, density="dense", flood_type="D")
+    bm = map_set_map("validation", 32, "dense", 0)
+    w = build.world(sc, bm.map)
+    plain = build.world(sc.with_(home_straight=False), bm.map)
+    differs = steps = 0
+    for ep in range(6):
+        start = tuple(int(v) for v in bm.pairs[ep][:2])
+        w.reset(ep, start=start)
+        plain.reset(ep, start=start)
+        mp = MapPrior(bm.map.obstacles, bm.map.safe, True, None, 4, 6, straight=True)
+        mp.observe(w.proximity(), w.agent)
+        while not w.done:
+            k = w.key()
+            assert k[-2:] == mp.key(w.proximity(), w.agent)
+            if not plain.done:
+                differs += k[-2:] != plain.key()[-2:]
+                plain.step(6 if k[-2] == core.NO_WAY else k[-2])
+            w.step(6 if k[-2] == core.NO_WAY else k[-2])
+            mp.observe(w.proximity(), w.agent)
+            steps += 1
+    assert steps > 50 and differs > 0
+
+
+def test_a_table_is_refused_on_a_world_that_reads_its_prior_otherwise():
+    """Before: the shipped table, whose prior breaks ties in a straight line, ran silently on a
+    world whose prior did not (the keys have the same size)."""
+    from segway_agent.policies import deployed_policy
+    from segway_agent.qtable import QTableError, load_learner
+    from segway_agent.training import table_scenario
+    from segway_agent.transfer import INSURANCE_QTABLE
+    lr, meta = load_learner(INSURANCE_QTABLE)
+    sc = table_scenario(meta).with_(size=32)
+    bm = map_set_map("validation", 32, "sparse", 0)
+    start = tuple(int(v) for v in bm.pairs[0][:2])
+    policy = deployed_policy(lr, meta, 32)
+    other = build.world(sc.with_(home_straight=False), bm.map)
+    other.reset(0, start=start)
+    with pytest.raises(QTableError, match="home_straight: file has True, expected False"):
+        policy.reset(other)
+    with pytest.raises(QTableError, match="home_straight"):
+        policy.shield_for(other)
+    same = build.world(sc, bm.map)
+    same.reset(0, start=start)
+    policy.reset(same)
+    assert policy.shield_for(same)
 
 
 def test_home_plan_reads_the_window_inside_a_padded_array():
@@ -339,8 +418,9 @@ def test_a_map_prior_table_refuses_keys_without_it():
     from segway_agent.transfer import INSURANCE_QTABLE, evaluate_maps, map_set
     lr, meta = load_learner(INSURANCE_QTABLE)
     sc = Scenario(size=32, reward_failure=-0.5, reward_progress=0.05)  # home false
-    for kernel in (None, False):  # None: the kernel's gate refuses it, the reference says why
-        with pytest.raises(ValueError, match="read the map prior"):
+    for kernel in (None, False):  # either path: the policy checks the world it is put on
+        with pytest.raises(ValueError, match="observation configuration does not match "
+                                             r"\(home: file has True, expected False"):
             evaluate_maps(lambda: deployed_policy(lr, meta, 32), sc,
                           map_set("validation", 32, "sparse", 1), pairs=2, kernel=kernel)
 

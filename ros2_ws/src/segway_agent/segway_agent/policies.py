@@ -26,6 +26,7 @@ from hazard_sim.scenario import Setting
 from hazard_sim.world import N_ACTIONS, HazardWorld
 
 from .learners import TabularLearner
+from .qtable import check_observation, observation_meta
 from .planner import _DUMMY_I as _NO_FIELD
 from .planner import Plan, _path_ok, action_towards, best_effort_action, plan
 
@@ -83,10 +84,16 @@ class LearnedPolicy(Policy):
     (:func:`hazard_sim.core.open_moves` of the key's first ``n * n`` bytes) while another one is
     open: those moves' values read ``-inf``, for the greedy choice and the memory's. A table
     records whether it is deployed with it (:func:`deployed_policy`).
+
+    observation: the Q-table file's observation record (``meta["observation"]``), if the
+    learner came from one (:func:`deployed_policy` passes it): every world the policy is reset
+    on or shielded for must observe the same way (``qtable.check_observation``), since a key of
+    the same size can still mean another thing (the map prior's settings).
     """
 
     def __init__(self, learner: TabularLearner, explore: bool = False,
-                 memory: int = MEMORY.default_for("library"), shield: int = 0) -> None:
+                 memory: int = MEMORY.default_for("library"), shield: int = 0,
+                 observation: dict | None = None) -> None:
         if not isinstance(memory, int) or memory < 0:
             raise ValueError(f"memory must be an int >= 0, got {memory!r}")
         if isinstance(shield, bool) or not isinstance(shield, int) or shield < 0 or \
@@ -97,6 +104,8 @@ class LearnedPolicy(Policy):
         self.explore = explore
         self.memory = memory
         self.shield = shield
+        self.observation = observation
+        self._fits: object = None  # the last world's sensors found to fit
         self._recent: deque = deque()
         self._counts: dict = {}
         self.repeats_broken = 0
@@ -104,14 +113,26 @@ class LearnedPolicy(Policy):
         self.name = base + (f"+memory{memory}" if memory else "")
 
     def reset(self, world: HazardWorld | None = None) -> None:
+        if world is not None:
+            self.check_world(world)
         self._recent.clear()
         self._counts.clear()
+
+    def check_world(self, world: HazardWorld) -> None:
+        """Raise ``QTableError`` naming every observation setting where ``world`` differs from
+        the table's record (nothing without a record)."""
+        if self.observation is None or world.sensors is self._fits:
+            return
+        check_observation({"observation": self.observation}, observation_meta(world.sensors),
+                          "the policy's Q-table")
+        self._fits = world.sensors
 
     def act(self, world: HazardWorld) -> int:
         return self.act_key(world.key())
 
     def shield_for(self, world: HazardWorld) -> bool:
         """Whether the shield is on for ``world`` (whose window must be the shield's)."""
+        self.check_world(world)
         if self.shield and self.shield != world.sensors.window:
             raise ValueError(f"the policy's shield reads {self.shield}x{self.shield} windows, "
                              f"the world's window is {world.sensors.window}")
@@ -164,13 +185,15 @@ def deployed_policy(learner: TabularLearner, meta: dict, memory: int) -> Learned
     """The greedy policy of a Q-table file as it is deployed: ``memory`` steps of loop
     breaking, and the shield when the file says so (:func:`deploys_shield`), on its keys'
     window (``meta["observation"]["window"]``)."""
+    obs = meta.get("observation")
+    obs = obs if isinstance(obs, dict) and obs else None
     if not deploys_shield(meta):
-        return LearnedPolicy(learner, memory=memory)
-    window = (meta.get("observation") or {}).get("window")
+        return LearnedPolicy(learner, memory=memory, observation=obs)
+    window = (obs or {}).get("window")
     if not isinstance(window, int) or isinstance(window, bool):
         raise ValueError("a table deployed with the shield needs its observation's window, "
                          f"got {window!r}")
-    return LearnedPolicy(learner, memory=memory, shield=window)
+    return LearnedPolicy(learner, memory=memory, shield=window, observation=obs)
 
 
 class AStarPolicy(Policy):
