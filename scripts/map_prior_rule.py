@@ -13,7 +13,7 @@ draws as ``transfer score`` (``transfer.evaluate_maps``); one CSV row per cell.
 ``--recall``: the map prior with its memory of water (the sensor setting ``recall``); without
 it, the static map's. ``--margin M --margin-cost C``: with recall, its way home keeps off the
 water seen (``recall_margin`` / ``recall_margin_cost``). ``--straight``: its first move by
-A*'s tie-break (``home_straight``; without it, the search order's). ``--streets``: also the
+straight-line tie-break (``home_straight``; without it, the search order's). ``--streets``: also the
 256x256 dense ``streets`` cells under floods E and A (the city proxy; 10 pairs per map there)::
 
     python scripts/map_prior_rule.py --recall --streets --margin 0 4 4 --margin-cost 0 3 6 \\
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
     ap.add_argument("--margin-cost", type=int, nargs="+", default=[0],
                     help="recall_margin_cost [moves], paired with --margin")
     ap.add_argument("--straight", action="store_true",
-                    help="the prior's first move by A*'s tie-break (home_straight)")
+                    help="the prior's first move by a straight-line tie-break (home_straight)")
     ap.add_argument("--streets", action="store_true",
                     help="also the 256x256 dense streets cells (E, A)")
     ap.add_argument("--out", type=Path)
@@ -88,7 +88,7 @@ def main(argv=None) -> int:
                 ev = evaluate_maps(MapPriorRule, sc, maps, pairs=pairs, seed=0, kernel=False)
                 method = ("map-prior rule" + (", recall" if args.recall else "")
                           + (f", margin {margin} cost {cost}" if args.recall and margin and cost
-                             else "") + (", A*'s tie-break" if args.straight else ""))
+                             else "") + (", straight-line tie-break" if args.straight else ""))
                 rows.append({"split": args.split, "window": window, "style": style,
                              "size": size, "density": density, "flood": flood, "method": method,
                              "success_rate": round(ev.rate, 4), "episodes": ev.episodes})

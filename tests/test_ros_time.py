@@ -336,11 +336,11 @@ def test_startup_line_names_the_station_only_for_tables_that_use_it():
     assert "regions" not in plain and "no station vector in its keys" in plain
     full = tables_summary({"learner": "double_q", "observation": {**obs, "station": True}}, "t.npz")
     assert "regions 2, forecast 8" in full
-    assert "A* breaks ties" not in full
+    assert "straight-line tie-break" not in full
     prior = {**obs, "station": False, "home": True, "recall": True, "recall_margin": 4,
              "recall_margin_cost": 6, "home_straight": True}
     shipped = tables_summary({"learner": "double_q", "observation": prior}, "t.npz")
-    assert "4 cells off it, first steps as A* breaks ties" in shipped
+    assert "4 cells off it, first steps by a straight-line tie-break" in shipped
 
 
 def _stamp(msg) -> tuple[int, int]:

@@ -193,7 +193,7 @@ def home_plan(win, zone, z0: int, zs: int, n: int, straight: bool = False):
     ``HOME_GAIN_CAP``); ``(NO_WAY, 0)`` when no reachable cell is nearer. The first step is the
     search order's (orthogonal moves first), or with ``straight`` (``sensors.home_straight``)
     :func:`straight_first`'s: among the first steps of all the shortest window paths to the
-    target, the one ending nearest it in straight-line distance (A*'s tie-break). On an open
+    target, the one ending nearest it in straight-line (Euclidean) distance. On an open
     map the first move is a static shortest path's; where water stands on it, the way round it
     that the window shows. ``win`` and ``zone`` may be bytes / lists (the engine) or NumPy
     arrays. Here the search runs on Python lists; the kernel compiles :func:`window_search`,

@@ -236,11 +236,11 @@ class Scenario:
     # prior then falls back to the static distances), so a large cost would hide ways home
     recall_margin_cost: int = _s(0, "extra cost of a move onto a cell within recall_margin of "
                                  "water seen", "sensors", "moves", 0, 20, zero="no margin")
-    home_straight: bool = _s(False, "the map prior's first move: among the first steps of all "
-                             "the shortest ways to its target in the window, the one ending "
-                             "nearest the target in straight-line distance, A*'s tie-break "
-                             "(hazard_sim.core.straight_first; needs home; default false: the "
-                             "search order's, orthogonal moves first)", "sensors")
+    home_straight: bool = _s(False, "true: the map prior's first move is, among the first steps "
+                             "of all the shortest ways to its target in the window, the one "
+                             "ending nearest the target in straight-line (Euclidean) distance "
+                             "(hazard_sim.core.straight_first; needs home); false: the search "
+                             "order's, orthogonal moves first", "sensors")
     # episode
     max_steps: int = _s(0, "episode step limit", "episode", "ticks", 0, 10_000_000,
                         zero="2 * (width + height)")

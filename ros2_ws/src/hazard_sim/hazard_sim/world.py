@@ -208,7 +208,7 @@ class MapPrior:
         # (either one 0: no margin, as SensorConfig.recall_margins reads them)
         self.margin, self.margin_cost = ((int(margin), int(margin_cost)) if margin and margin_cost
                                          else (0, 0))
-        self.straight = bool(straight)  # sensors.home_straight: A*'s tie-break for the first move
+        self.straight = bool(straight)  # sensors.home_straight: the first move's tie-break
         self._n: int | None = None
         if window is not None:
             self._setup(int(window))

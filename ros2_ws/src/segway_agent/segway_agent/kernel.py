@@ -446,7 +446,7 @@ class CellWorlds(NamedTuple):
     recall: bool          # the map prior remembers the water seen (hazard_sim.core.recall_*)
     margin: int           # sensors.recall_margin [cells] (0 when recall_margin_cost is 0)
     margin_cost: int      # sensors.recall_margin_cost [moves]
-    straight: bool        # sensors.home_straight: the prior's first move by A*'s tie-break
+    straight: bool        # sensors.home_straight: the prior's first move by a straight-line tie-break
     far: float            # what a cut-off cell's zone distance reads [moves]
 
 

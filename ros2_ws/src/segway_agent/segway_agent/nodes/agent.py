@@ -109,7 +109,7 @@ def recall_margin(meta: dict) -> tuple[int, int]:
 
 
 def uses_straight(meta: dict) -> bool:
-    """Whether the table's map prior takes A*'s tie-break for its first move
+    """Whether the table's map prior takes a straight-line tie-break for its first move
     (``sensors.home_straight``)."""
     return bool(meta.get("observation", {}).get("home_straight", False))
 
@@ -126,7 +126,7 @@ def tables_summary(meta: dict, path: str) -> str:
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
             + (", around the water seen this episode" if uses_recall(meta) else "")
             + (f", {margin} cells off it" if margin else "")
-            + (", first steps as A* breaks ties" if uses_straight(meta) else "")
+            + (", first steps by a straight-line tie-break" if uses_straight(meta) else "")
             + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
