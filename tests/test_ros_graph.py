@@ -32,7 +32,7 @@ from rclpy.executors import SingleThreadedExecutor
 from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map
 from hazard_sim.sensors import SENSOR_SETTINGS
 from hazard_sim.nodes.common import convert
-from hazard_sim.nodes.common.qos import LATCHED, STREAM
+from hazard_sim.nodes.common.qos import LATCHED, LATCHED_LOG, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
@@ -304,7 +304,7 @@ def test_two_graphs_side_by_side_under_namespaces(ctx):
     probe = Node("ns_probe", context=ctx)
     phases = {"robot1": [], "robot2": []}
     for ns in phases:
-        probe.create_subscription(AgentPhase, f"/{ns}/phase", lambda m, ns=ns: phases[ns].append(m.phase), LATCHED)
+        probe.create_subscription(AgentPhase, f"/{ns}/phase", lambda m, ns=ns: phases[ns].append(m.phase), LATCHED_LOG)
     fail = probe.create_publisher(SensorFailure, "/robot1/sensor_failure", STREAM)
     ex.add_node(probe)
     procs = []

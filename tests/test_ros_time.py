@@ -29,7 +29,7 @@ from hazard_msgs.msg import AgentPhase, EpisodeOutcome, FloodState, MoveCommand
 from hazard_msgs.srv import ResetEpisode
 from hazard_sim.nodes import world as world_mod
 from hazard_sim.nodes.common import runner
-from hazard_sim.nodes.common.qos import LATCHED, STREAM
+from hazard_sim.nodes.common.qos import LATCHED, LATCHED_LOG, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes import declarations
@@ -57,7 +57,7 @@ class Recorder(Node):
         self.create_subscription(FloodState, "flood_state",
                                  lambda m: self.events.append(("state", m)), STREAM)
         self.create_subscription(EpisodeOutcome, "outcome",
-                                 lambda m: self.events.append(("outcome", m)), LATCHED)
+                                 lambda m: self.events.append(("outcome", m)), LATCHED_LOG)
 
     def of(self, kind):
         return [m for k, m in self.events if k == kind]

@@ -38,8 +38,7 @@ from rosgraph_msgs.msg import Clock
 from hazard_msgs.msg import (AgentPhase, EpisodeOutcome, FloodState, MoveCommand, SensorFailure)
 from hazard_msgs.srv import ResetEpisode
 from hazard_sim import scenario
-from hazard_sim.nodes.common.qos import LATCHED, STREAM
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from hazard_sim.nodes.common.qos import LATCHED, LATCHED_LOG, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes import declarations
@@ -73,21 +72,13 @@ class Graph:
         self.ex.shutdown()
 
 
-# what the probe reads the latched topics with: the last message on joining, as LATCHED, but
-# every live one after (depth 1 let two transitions in quick succession, "world restarted" then
-# "hazard signal", reach the probe as the second only when the test process was slow)
-EVERY_LATCHED = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
-                           reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
 class PhaseProbe(Node):
     def __init__(self, ctx, name="user_probe", ns=""):
         super().__init__(name, context=ctx)
         self.phases, self.outcomes, self.states = [], [], []
-        self.create_subscription(AgentPhase, f"{ns}phase", self.phases.append, EVERY_LATCHED)
+        self.create_subscription(AgentPhase, f"{ns}phase", self.phases.append, LATCHED_LOG)
         self.create_subscription(EpisodeOutcome, f"{ns}outcome", self.outcomes.append,
-                                 EVERY_LATCHED)
+                                 LATCHED_LOG)
         self.create_subscription(FloodState, f"{ns}flood_state", self.states.append, STREAM)
 
     def seen(self, phase, after=0):

@@ -24,7 +24,7 @@ from hazard_msgs.msg import AgentPhase, EpisodeOutcome, FloodState, SensorFailur
 from hazard_sim import render
 from hazard_sim.grid import HAZARD, OBSTACLE
 from hazard_sim.nodes.common import convert
-from hazard_sim.nodes.common.qos import LATCHED, STREAM
+from hazard_sim.nodes.common.qos import LATCHED, LATCHED_LOG, STREAM
 from hazard_sim.nodes.station import StationNode
 from hazard_sim.nodes.world import WorldNode
 
@@ -88,8 +88,8 @@ class Driver(Node):
         self.create_subscription(OccupancyGrid, "flood", self._on_flood, LATCHED)
         self.create_subscription(PoseStamped, "pose", self._on_pose, STREAM)
         self.create_subscription(FloodState, "flood_state", self._on_state, STREAM)
-        self.create_subscription(AgentPhase, "phase", self._on_phase, LATCHED)
-        self.create_subscription(EpisodeOutcome, "outcome", self._on_outcome, LATCHED)
+        self.create_subscription(AgentPhase, "phase", self._on_phase, LATCHED_LOG)
+        self.create_subscription(EpisodeOutcome, "outcome", self._on_outcome, LATCHED_LOG)
         self.done = False
         self.phase_done = False
 
