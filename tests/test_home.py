@@ -157,19 +157,20 @@ def test_the_compiled_map_prior_is_the_plain_one_with_and_without_the_tie_break(
             assert tuple(int(v) for v in kernel._home_plan(arr, zone, 0, n, n, straight)) == want
 
 
-def test_the_agents_map_prior_takes_the_tie_break_as_the_world_does():
+def _agent_prior_against_world(sc, without, bm, episodes, **prior):
+    """Drive a world of ``sc`` by its map prior's first move; check a ROS agent's MapPrior
+    (``prior``: its settings), fed each tick's window, gives the world's key bytes every step,
+    and count the steps where a world of ``sc.with_(**without)`` driven the same way reads
+    another prior. Returns ``(steps, differs)``."""
     from hazard_sim.world import MapPrior
-    sc = Scenario(home=True, recall=True, recall_margin=4, recall_margin_cost=6,
-                  home_straight=True, size=32, density="dense", flood_type="D")
-    bm = map_set_map("validation", 32, "dense", 0)
     w = build.world(sc, bm.map)
-    plain = build.world(sc.with_(home_straight=False), bm.map)
+    plain = build.world(sc.with_(**without), bm.map)
     differs = steps = 0
-    for ep in range(6):
+    for ep in range(episodes):
         start = tuple(int(v) for v in bm.pairs[ep][:2])
         w.reset(ep, start=start)
         plain.reset(ep, start=start)
-        mp = MapPrior(bm.map.obstacles, bm.map.safe, True, None, 4, 6, straight=True)
+        mp = MapPrior(bm.map.obstacles, bm.map.safe, True, None, **prior)
         mp.observe(w.proximity(), w.agent)
         while not w.done:
             k = w.key()
@@ -180,6 +181,15 @@ def test_the_agents_map_prior_takes_the_tie_break_as_the_world_does():
             w.step(6 if k[-2] == core.NO_WAY else k[-2])
             mp.observe(w.proximity(), w.agent)
             steps += 1
+    return steps, differs
+
+
+def test_the_agents_map_prior_takes_the_tie_break_as_the_world_does():
+    sc = Scenario(home=True, recall=True, recall_margin=4, recall_margin_cost=6,
+                  home_straight=True, size=32, density="dense", flood_type="D")
+    steps, differs = _agent_prior_against_world(
+        sc, {"home_straight": False}, map_set_map("validation", 32, "dense", 0), 6,
+        margin=4, margin_cost=6, straight=True)
     assert steps > 50 and differs > 0
 
 
@@ -550,31 +560,14 @@ def test_the_margin_round_water_seen_is_one_distance_in_numpy_and_compiled():
 
 
 def test_recall_margin_needs_recall_and_reaches_the_agents_map_prior():
-    from hazard_sim.world import MapPrior
     with pytest.raises(ValueError, match="recall_margin 4.*need recall true"):
         SensorConfig(home=True, recall_margin=4, recall_margin_cost=3)
     assert "recall_margin" not in SensorConfig(home=True, recall=True).to_dict()
     sc = Scenario(home=True, recall=True, recall_margin=3, recall_margin_cost=4, size=64,
                   density="dense", flood_type="E")
-    bm = map_set_map("validation", 64, "dense", 0)
-    w = build.world(sc, bm.map)
-    plain = build.world(sc.with_(recall_margin=0, recall_margin_cost=0), bm.map)
-    differs = steps = 0
-    for ep in range(4):
-        start = tuple(int(v) for v in bm.pairs[ep][:2])
-        w.reset(ep, start=start)
-        plain.reset(ep, start=start)
-        mp = MapPrior(bm.map.obstacles, bm.map.safe, True, None, 3, 4)
-        mp.observe(w.proximity(), w.agent)
-        while not w.done:
-            k = w.key()
-            assert k[-2:] == mp.key(w.proximity(), w.agent)
-            if not plain.done:
-                differs += k[-2:] != plain.key()[-2:]
-                plain.step(6 if k[-2] == core.NO_WAY else k[-2])
-            w.step(6 if k[-2] == core.NO_WAY else k[-2])
-            mp.observe(w.proximity(), w.agent)
-            steps += 1
+    steps, differs = _agent_prior_against_world(
+        sc, {"recall_margin": 0, "recall_margin_cost": 0}, map_set_map("validation", 64, "dense", 0),
+        4, margin=3, margin_cost=4)
     assert steps > 100 and differs > 0
 
 
