@@ -359,7 +359,7 @@ def test_every_back_off_key_is_the_same_in_python_and_on_the_kernel(backoff):
     writer noted) must agree, on random windows of every side the settings allow."""
     from hazard_sim.sensors import SensorConfig, key_abstraction
     rng = np.random.default_rng(7)
-    for n in (3, 5, 8, 9):
+    for n in range(1, 10):
         cfg = SensorConfig(window=n, home=backoff.startswith("home"))
         levels = key_abstraction(backoff, cfg)
         kinds = kernel.level_kinds(backoff)
@@ -383,3 +383,31 @@ def test_every_back_off_key_is_the_same_in_python_and_on_the_kernel(backoff):
                 L = kernel._level_key(kind, src, n, out, wet, len(key) - 2)
                 got.append(out[:L].tobytes())
             assert tuple(got) == levels(key), (n, key)
+
+
+def test_the_back_off_keys_by_hand():
+    """Each level's bytes on one 5x5 window, worked out by hand (both sides call
+    hazard_sim.core.level_key, so this is what pins its layouts)."""
+    from hazard_sim import core, grid
+    from hazard_sim.sensors import SensorConfig, key_abstraction
+    assert core.HAZARD_CELL == grid.HAZARD
+    win = bytes([0, 0, 2, 0, 0,
+                 0, 1, 0, 0, 0,
+                 0, 0, 0, 0, 2,   # the robot at (2, 2)
+                 2, 0, 0, 1, 0,
+                 0, 0, 0, 0, 0])
+    sonar = bytes([1, 3, 8, 200])  # bins 0, 1, 3, 3: 0 | 1 << 2 | 3 << 4 | 3 << 6 = 244
+    near = bytes([1, 0, 0, 0, 0, 0, 0, 0, 1, 15])  # rows 1-3, columns 1-3; water N, E, S, W
+    key = win + sonar
+    plain = SensorConfig(window=5)
+    assert key_abstraction("near", plain)(key) == (near,)
+    layout = bytes(0 if v == 2 else v for v in win)
+    assert key_abstraction("layout+near", plain)(key) == (layout + near, near)
+    # rows 0, 2 and 4 are free west of the robot's column: bits 1, 3, 5 (row c - 3 + i)
+    assert key_abstraction("route", plain)(key) == (near + bytes([42, 244]),)
+    fa, prog = core.west_plan(win, 5)
+    assert key_abstraction("plan+heading", plain)(key) == (
+        near + bytes([fa, prog, 244]), bytes([fa, prog, 15, 0]))  # no neighbour is water
+    home = SensorConfig(window=5, home=True)
+    assert key_abstraction("home+compass", home)(key + bytes([6, 9])) == (
+        near + bytes([6, 9, 244]), bytes([6, 9, 15, 0]))

@@ -8,12 +8,12 @@ import time
 import rclpy
 from rclpy.node import Node
 from hazard_msgs.msg import AgentPhase, EpisodeOutcome
-from hazard_sim.nodes.common.qos import LATCHED
+from hazard_sim.nodes.common.qos import LATCHED_LOG
 rclpy.init()
 n = Node("typed_probe")
 phases, outcomes = [], []
-n.create_subscription(AgentPhase, "/phase", lambda m: phases.append((time.monotonic(), m)), LATCHED)
-n.create_subscription(EpisodeOutcome, "/outcome", lambda m: outcomes.append(m), LATCHED)
+n.create_subscription(AgentPhase, "/phase", lambda m: phases.append((time.monotonic(), m)), LATCHED_LOG)
+n.create_subscription(EpisodeOutcome, "/outcome", lambda m: outcomes.append(m), LATCHED_LOG)
 def spin(cond, t):
     end = time.monotonic() + t
     while time.monotonic() < end and not cond():

@@ -315,7 +315,7 @@ LEVEL_KINDS = {"none": (), "near": (LEVEL_NEAR,), "layout": (LEVEL_LAYOUT,),
                "plan+heading": (LEVEL_PLAN, LEVEL_HEADING), "home": (LEVEL_HOME,),
                "home+near": (LEVEL_HOME, LEVEL_NEAR),
                "home+compass": (LEVEL_HOME, LEVEL_COMPASS)}
-HAZARD_CELL = 2  # a window code: water (0 free, 1 obstacle)
+HAZARD_CELL = 2  # a window code: water (0 free, 1 obstacle; hazard_sim.grid.HAZARD, tested)
 
 
 def sonar_bins(src, nn: int) -> int:
@@ -381,7 +381,7 @@ def level_key(kind: int, src, n: int, out, wd: int, ring: int, fa: int, prog: in
         out[L] = src[hoff]
         out[L + 1] = src[hoff + 1]
         L += 2
-    else:  # LEVEL_ROUTE
+    elif kind == LEVEL_ROUTE:
         rows = 0
         for i in range(7):  # window rows c-3 .. c+3, free west of the robot's column
             r = c - 3 + i
@@ -396,6 +396,8 @@ def level_key(kind: int, src, n: int, out, wd: int, ring: int, fa: int, prog: in
                 rows |= 1 << i
         out[L] = rows
         L += 1
+    else:  # not a kind of level: the near key
+        return L
     out[L] = bins
     return L + 1
 

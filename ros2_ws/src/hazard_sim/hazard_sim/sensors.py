@@ -217,8 +217,9 @@ def sonar_bin(v: int) -> int:
 def key_abstraction(levels: str, cfg: SensorConfig):
     """The coarser keys of an observation key, for the learners' back-off levels.
 
-    ``levels`` is ``near``, ``layout`` or ``layout+near`` (finest first). Both drop the sonar
-    and the station vector (whose changes at fixed ticks act as a clock):
+    ``levels`` is one of ``KEY_LEVEL_CHOICES``, its levels finest first; each level's bytes are
+    :func:`hazard_sim.core.level_key`'s. None keeps the station vector (whose changes at fixed
+    ticks act as a clock), and only ``route``, ``plan`` and ``home`` keep the sonar, binned:
 
     * ``near``: the 3 x 3 cell codes around the agent (free / obstacle / hazard), plus one byte
       of water directions: bit 0 hazard somewhere in the window north of the agent's row, bit 1

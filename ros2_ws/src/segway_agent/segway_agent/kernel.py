@@ -72,7 +72,7 @@ def njit(*args, **kwargs):
 
 
 _EMPTY = -1
-# what a back-off level's key is (hazard_sim.sensors.key_abstraction)
+# what a back-off level's key is (hazard_sim.core.level_key)
 LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = (
     core.LEVEL_NEAR, core.LEVEL_LAYOUT, core.LEVEL_ROUTE, core.LEVEL_PLAN, core.LEVEL_HEADING,
     core.LEVEL_HOME, core.LEVEL_COMPASS)

@@ -23,9 +23,10 @@ from pathlib import Path as FsPath
 from rclpy.node import Node
 
 from hazard_sim.fileio import atomic_write_bytes
-from hazard_sim.nodes.common.qos import LATCHED, STREAM
+from hazard_sim.nodes.common.qos import LATCHED_LOG, STREAM
 
-#: The graph's topics (relative names) and types; latched ones are recorded with LATCHED QoS.
+#: The graph's topics (relative names) and types; latched ones are recorded with LATCHED_LOG QoS
+#: (the last message on joining, and every live one after: a bag keeps every phase change).
 TOPICS = {
     "map": ("nav_msgs/msg/OccupancyGrid", True),
     "safe_zone": ("nav_msgs/msg/OccupancyGrid", True),
@@ -129,7 +130,7 @@ class BagRecorder(Node):
             self._channels[topic] = self._writer.register_channel(
                 topic=topic, message_encoding="cdr", schema_id=self._schemas[type_name])
             self.create_subscription(_message_class(type_name), topic, self._cb(topic),
-                                     LATCHED if latched else STREAM, raw=True)
+                                     LATCHED_LOG if latched else STREAM, raw=True)
 
     def _cb(self, topic: str):
         channel = self._channels[topic]
