@@ -752,17 +752,18 @@ def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, us
 
 
 @njit(cache=True)
-def _add_home(buf, L, static, saf, zone, rc, rst, i, W, n, half, far):
+def _add_home(cw, buf, L, static, saf, zone, rc, rst, i):
     """With ``home``, the map prior ends the key (``buf[:L]``, its window first, as
     :func:`_make_key` wrote it): :func:`hazard_sim.core.home_plan` of that window on the map's
-    padded ``zone`` distances, or with recall (``rst[2]``) on the distances without the water
-    seen so far (:func:`_recall`; called once per tick, as ``HazardWorld`` observes). Returns
-    the key's length."""
-    r0 = i - half * W - half
+    padded ``zone`` distances, or with recall (``cw.recall``) on the distances without the
+    water seen so far (:func:`_recall`; called once per tick, as ``HazardWorld`` observes), its
+    first move by ``cw.straight``. Returns the key's length."""
+    W, n = cw.W, cw.n
+    r0 = i - cw.half * W - cw.half
     zuse = zone
-    if rst[2]:
-        zuse = _recall(buf, static, saf, zone, rc, rst, i, r0, W, n, far)
-    a, g = _home_plan(buf, zuse, r0, W, n, rst[6])
+    if cw.recall:
+        zuse = _recall(cw, buf, static, saf, zone, rc, rst, i, r0)
+    a, g = _home_plan(buf, zuse, r0, W, n, cw.straight)
     buf[L] = a
     buf[L + 1] = g
     return L + 2
@@ -827,38 +828,35 @@ _recall_distance = njit(cache=True)(core.recall_distance)
 @njit(cache=True)
 def _recall_work(cw):
     """:func:`_recall`'s memory and scratch (``rc``, ``rst``; one-element dummies without
-    recall); ``rst[6]``: the prior's ``straight`` tie-break (:func:`_add_home`)."""
+    recall)."""
     P = cw.static.shape[1] if cw.recall else 1
     H = 9 * P if cw.margin_cost else 1  # the margin's Dijkstra heap
-    rst = np.zeros(7, np.int64)
-    rst[2] = 1 if cw.recall else 0
-    rst[4] = cw.margin
-    rst[5] = cw.margin_cost
-    rst[6] = 1 if cw.straight else 0
+    rst = np.zeros(3, np.int64)
     return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64),
             np.zeros(H, np.float64), np.zeros(H, np.int64)), rst
 
 
 @njit(cache=True)
-def _recall(win, static, saf, zone, rc, rst, i, r0, W, n, far):
+def _recall(cw, win, static, saf, zone, rc, rst, i, r0):
     """``HazardWorld._observe`` then ``_prior_zone``: the window into the memory of water
-    (``rc[0]``: seen, one per padded cell), the distances without it (``rc[1]``) recomputed
-    when a newly seen cell was on a way home; the static ``zone`` until then and where the
-    robot (padded cell ``i``) is cut off. ``rst`` = [dirty, recomputed, on, whether the key
-    read ``rc[1]``, margin, margin cost, straight]; a new episode sets ``rc[0]`` and ``rst[:2]`` to 0.
-    ``rc[3]``, ``rc[4]``: the margin's heap scratch."""
+    (``rc[0]``: seen, one per padded cell; ``cw.margin`` round it), the distances without it
+    (``rc[1]``, ``cw.margin_cost``) recomputed when a newly seen cell was on a way home; the
+    static ``zone`` until then and where the robot (padded cell ``i``) is cut off. ``rst`` =
+    [dirty, recomputed, whether the key read ``rc[1]``]; a new episode sets ``rc[0]`` and
+    ``rst[:2]`` to 0. ``rc[3]``, ``rc[4]``: the margin's heap scratch."""
     seen = rc[0]
     known = rc[1]
-    if _recall_observe(win, seen, known if rst[1] else zone, r0, W, n, far, rst[4]):
+    W, far = cw.W, cw.far
+    if _recall_observe(win, seen, known if rst[1] else zone, r0, W, cw.n, far, cw.margin):
         rst[0] = 1
     if rst[0]:
-        _recall_distance(static, seen, saf, W, far, known, rc[2], rst[5], rc[3], rc[4])
+        _recall_distance(static, seen, saf, W, far, known, rc[2], cw.margin_cost, rc[3], rc[4])
         rst[0] = 0
         rst[1] = 1
     if rst[1] and known[i] < far:
-        rst[3] = 1
+        rst[2] = 1
         return known
-    rst[3] = 0
+    rst[2] = 0
     return zone
 
 
@@ -1069,8 +1067,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
         klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
                             use_station, kk, forecast, wet)
         if cw.home:
-            klen[0] = _add_home(kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0], W, n, half,
-                                cw.far)
+            klen[0] = _add_home(cw, kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0])
         _levels(kinds, kbuf, klen, n, wet)
         _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
         while True:
@@ -1081,7 +1078,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
                 _values(rows, present, nt, ids, nl, q_init, nA, q)
                 a = _argmax(q, nA, mt)
             # progress_prior reads the distances the map prior read at s (core.reward)
-            if cw.recall and rst[3]:
+            if cw.recall and rst[2]:
                 r = _step(cw, sta, allo, saf, field, zon, rc[1], st, a)
             else:
                 r = _step(cw, sta, allo, saf, field, zon, zon, st, a)
@@ -1093,8 +1090,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
                                  W, n, half, use_station, kk, forecast, wet)
             if cw.home:
-                klen2[0] = _add_home(kbuf2[0], klen2[0], sta, saf, zon, rc, rst, st[0], W, n,
-                                     half, cw.far)
+                klen2[0] = _add_home(cw, kbuf2[0], klen2[0], sta, saf, zon, rc, rst, st[0])
             _levels(kinds, kbuf2, klen2, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2, kh2)
             # update
@@ -1226,8 +1222,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
             klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
                                 W, n, half, use_station, kk, forecast, wet)
             if cw.home:
-                klen[0] = _add_home(kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0], W, n, half,
-                                    cw.far)
+                klen[0] = _add_home(cw, kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0])
             _levels(kinds, kbuf, klen, n, wet)
             _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
             _values(rows, present, nt, ids, nl, q_init, nA, q)
