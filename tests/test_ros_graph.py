@@ -29,8 +29,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.executors import SingleThreadedExecutor
 
-from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map
-from hazard_sim.sensors import SENSOR_SETTINGS
+from hazard_sim import FloodConfig, HazardWorld, benchmark_map
 from hazard_sim.nodes.common import convert
 from hazard_sim.nodes.common.qos import LATCHED, LATCHED_LOG, STREAM
 from hazard_sim.nodes.station import StationNode
@@ -38,6 +37,7 @@ from hazard_sim.nodes.world import WorldNode
 from segway_agent.nodes.graph import params, run_graph
 from segway_agent.nodes.agent import DEFAULT_QTABLE, load_tables
 from segway_agent.policies import DEFAULT_MEMORY, AStarPolicy
+from segway_agent.qtable import observation_sensors
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "ros2_ws" / "install"
@@ -65,9 +65,7 @@ def engine_replay(fail_at: int):
     learned, meta = load_tables(str(DEFAULT_QTABLE), 0, DEFAULT_MEMORY)
     # the table's keys hold the map prior (with its memory of water, its margin round it, its
     # tie-break): the world's keys then do too
-    obs = meta["observation"]
-    w = HazardWorld(bm.map, FloodConfig("A"), SensorConfig.from_dict(
-        {k: obs[k] for k in SENSOR_SETTINGS if k in obs}))
+    w = HazardWorld(bm.map, FloodConfig("A"), observation_sensors(meta))
     sx, sy, gx, gy = (int(v) for v in bm.pairs[0])
     w.reset(np.random.default_rng(1), start=(sx, sy), goal=(gx, gy))
     astar = AStarPolicy(forecast=False)

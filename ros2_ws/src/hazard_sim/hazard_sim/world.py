@@ -585,9 +585,14 @@ class HazardWorld:
         if self._use_station:
             k += self.station.vector_bytes(self.tick)
         if self._home:
-            k += bytes(core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n,
-                                      self.sensors.home_straight))
+            k += bytes(self._plan(win, r, c))
         return k
+
+    def _plan(self, win: bytes, r: int, c: int) -> tuple[int, int]:
+        """:func:`hazard_sim.core.home_plan` of the window ``win`` whose north-west cell is
+        padded ``(r, c)``, on the distances the prior reads now."""
+        return core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n,
+                              self.sensors.home_straight)
 
     def home_plan(self) -> tuple[int, int]:
         """The map prior at the robot now (:func:`hazard_sim.core.home_plan`): ``(first move,
@@ -597,9 +602,7 @@ class HazardWorld:
             raise ValueError("home_plan needs the zone distances: sensors.home or a shaping reward")
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
-        win = self._code[r:r + self._n, c:c + self._n].tobytes()
-        return core.home_plan(win, self._prior_zone(), r * self._W + c, self._W, self._n,
-                              self.sensors.home_straight)
+        return self._plan(self._code[r:r + self._n, c:c + self._n].tobytes(), r, c)
 
     def hazard_mask(self) -> np.ndarray:
         """``bool (h, w)``: cells that are hazard now."""

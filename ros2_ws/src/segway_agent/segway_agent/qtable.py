@@ -336,6 +336,16 @@ def _key_size(obs: dict) -> int | None:
     return obs["window"] ** 2 + 4 + (obs["regions"] ** 2 if station else 0) + (2 if home else 0)
 
 
+def observation_sensors(meta: dict, path="Q-table") -> SensorConfig:
+    """The sensor settings a file's keys were made with (its ``observation``; a field it does
+    not record reads at its default, as files written before the field did), validated."""
+    obs = meta.get("observation") or {}
+    try:
+        return SensorConfig.from_dict({k: obs[k] for k in SENSOR_SETTINGS if k in obs})
+    except (TypeError, ValueError) as exc:
+        raise QTableError(f"{path}: bad observation configuration ({exc})") from None
+
+
 def check_observation(meta: dict, expected: dict, path="Q-table") -> None:
     """Raise naming every field where the file's observation configuration differs."""
     # files before the station option carry the station; files before the map prior lack it
@@ -428,11 +438,13 @@ def _load(z, path, expect_observation, expect_learner):
     n_actions = meta["n_actions"]
     abstraction, lengths = None, None
     if config.backoff != "none":  # the back-off levels' keys come from the observation
+        if not isinstance(meta.get("observation"), dict):  # the levels' keys need it
+            raise QTableError(f"{path}: bad observation configuration (no 'observation' record "
+                              f"for the back-off levels' keys)")
+        sensors = observation_sensors(meta, path)
         try:
-            obs = meta["observation"]
-            sensors = SensorConfig.from_dict({k: obs[k] for k in SENSOR_SETTINGS if k in obs})
             abstraction = key_abstraction(config.backoff, sensors)
-        except (TypeError, ValueError, KeyError) as exc:
+        except ValueError as exc:
             raise QTableError(f"{path}: bad observation configuration ({exc})") from None
         # exact keys and each level's coarser keys
         level_lengths = [sensors.key_size] + [len(k) for k in abstraction(bytes(sensors.key_size))]

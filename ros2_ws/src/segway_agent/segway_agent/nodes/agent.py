@@ -56,7 +56,7 @@ from hazard_sim.world import MapPrior
 
 from ..phases import Phase, PhaseMachine, Transition
 from ..policies import AStarPolicy, deployed_policy, deploys_shield
-from ..qtable import QTableError, load_learner
+from ..qtable import QTableError, load_learner, observation_sensors
 from .declarations import AGENT
 
 # the shipped transfer policy (segway_agent.transfer.INSURANCE_QTABLE): it beats the per-cell
@@ -80,6 +80,7 @@ def load_tables(path: str, seed: int, memory: int):
     """The Insurance policy and the table's metadata; ``seed`` seeds its tie-breaking,
     ``memory`` is its loop-breaking memory [steps]."""
     learner, meta = load_learner(path)
+    observation_sensors(meta, path)  # a bad observation record: refused here, not at the failure
     learner.rng.seed(seed)
     return deployed_policy(learner, meta, memory), meta
 
@@ -95,38 +96,27 @@ def uses_home(meta: dict) -> bool:
     return bool(meta.get("observation", {}).get("home", False))
 
 
-def uses_recall(meta: dict) -> bool:
-    """Whether the table's map prior remembers the water seen (``sensors.recall``)."""
-    return bool(meta.get("observation", {}).get("recall", False))
-
-
-def recall_margin(meta: dict) -> tuple[int, int]:
-    """The table's ``(recall_margin [cells], recall_margin_cost [moves])``: how far its way home
-    keeps off the water seen (``(0, 0)``: not at all)."""
-    obs = meta.get("observation", {})
-    m, c = int(obs.get("recall_margin", 0)), int(obs.get("recall_margin_cost", 0))
-    return (m, c) if m and c else (0, 0)  # as SensorConfig.recall_margins
-
-
-def uses_straight(meta: dict) -> bool:
-    """Whether the table's map prior takes a straight-line tie-break for its first move
-    (``sensors.home_straight``)."""
-    return bool(meta.get("observation", {}).get("home_straight", False))
+def table_prior(meta: dict, obstacles, safe) -> MapPrior:
+    """The map prior the table's keys were made with (its memory of water, margin and
+    tie-break: ``qtable.observation_sensors``) on the map ``obstacles`` / ``safe``."""
+    s = observation_sensors(meta)
+    return MapPrior(obstacles, safe, s.recall, None, *s.recall_margins, straight=s.home_straight)
 
 
 def tables_summary(meta: dict, path: str) -> str:
     """The start-up line about the Insurance tables: the station's regions and forecast only
     when the table's keys hold the station vector."""
     obs = meta.get("observation", {})
-    margin, _ = recall_margin(meta)
+    s = observation_sensors(meta)
+    margin, _ = s.recall_margins
     station = (f"regions {obs.get('regions')}, forecast {obs.get('forecast')}" if uses_station(meta)
                else "no station vector in its keys")
     return (f"Insurance policy: {meta['learner']} Q-tables from {path} ({meta.get('n_states', '?')} "
             f"states; window {obs.get('window')}, sonar range {obs.get('sonar_range')}, {station}"
             + (", the map prior: the way home on the map from the pose" if uses_home(meta) else "")
-            + (", around the water seen this episode" if uses_recall(meta) else "")
+            + (", around the water seen this episode" if s.recall else "")
             + (f", {margin} cells off it" if margin else "")
-            + (", first steps by a straight-line tie-break" if uses_straight(meta) else "")
+            + (", first steps by a straight-line tie-break" if s.home_straight else "")
             + ("; deployed with the shield" if deploys_shield(meta) else "") + ")")
 
 
@@ -457,9 +447,7 @@ class AgentNode(Node):
             if p is None or p.obstacles.shape != obst.shape or not (
                     np.array_equal(p.obstacles, obst) and np.array_equal(p.safe, safe)):
                 # a new episode, or another map: what was seen on the old one says nothing
-                self._prior = MapPrior(obst, safe, uses_recall(self.table_meta), None,
-                                       *recall_margin(self.table_meta),
-                                       straight=uses_straight(self.table_meta))
+                self._prior = table_prior(self.table_meta, obst, safe)
             self._prior_src = src
         if self._prior_tick != t:
             prox = self.latest["proximity"]
