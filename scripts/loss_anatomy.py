@@ -47,10 +47,7 @@ from hazard_sim.world import ACTION_NAMES, Status
 from segway_agent.policies import DEFAULT_MEMORY, AStarPolicy, deployed_policy
 from segway_agent.qtable import load_learner
 from segway_agent.training import table_scenario
-from segway_agent.transfer import TransferConfig, episode_rng, map_set
-
-SHIPPED = (Path(__file__).resolve().parents[1] / "ros2_ws/src/segway_agent/segway_agent/data"
-           / "insurance_qtable.npz")
+from segway_agent.transfer import INSURANCE_QTABLE, TransferConfig, episode_rng, map_set
 
 
 def _name(a: int) -> str:
@@ -93,7 +90,7 @@ def main(argv=None) -> int:
     ap.add_argument("--maps", type=int, default=10)
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--policy", choices=("insurance", "astar-now"), default="insurance")
-    ap.add_argument("--qtable", type=Path, default=SHIPPED)
+    ap.add_argument("--qtable", type=Path, default=INSURANCE_QTABLE)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     if args.policy == "insurance":
