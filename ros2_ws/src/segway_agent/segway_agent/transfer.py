@@ -81,8 +81,9 @@ class TransferConfig:
     # the map prior (home) in the key: the robot keeps its map and pose when its sensors fail,
     # remembers the water its window showed (recall) and keeps its way home off it (a move
     # within 4 cells of water seen costs 6 more), and breaks ties between equally short first
-    # moves by straight-line distance to its target (home_straight); the progress reward is measured on the distances that
-    # prior reads, 0.1 per cell (chosen on validation maps, docs/insurance-transfer.md)
+    # moves by straight-line distance to its target (home_straight); the progress reward is
+    # measured on the distances that prior reads, 0.1 per cell (chosen on validation maps,
+    # docs/insurance-transfer.md)
     scenario: Scenario = Scenario(reward_failure=-0.5, reward_progress=0.0,
                                   reward_progress_prior=0.1, home=True, recall=True,
                                   recall_margin=4, recall_margin_cost=6, home_straight=True)
