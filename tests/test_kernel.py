@@ -411,3 +411,90 @@ def test_the_back_off_keys_by_hand():
     home = SensorConfig(window=5, home=True)
     assert key_abstraction("home+compass", home)(key + bytes([6, 9])) == (
         near + bytes([6, 9, 244]), bytes([6, 9, 15, 0]))
+
+
+def test_the_observation_key_is_written_once():
+    """HazardWorld.key, sensors.observation_key (the ROS agent's) and the kernel build the key
+    with hazard_sim.core.observation_key and the station's codes with core.station_codes: the
+    kernel compiles those very functions, and the Python side calls them (counted here)."""
+    from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map, core, sensors
+    assert kernel._observation_key.py_func is core.observation_key
+    assert kernel._station_codes.py_func is core.station_codes
+    calls = {"key": 0, "station": 0}
+
+    def counted(name, f):
+        def g(*a):
+            calls[name] += 1
+            return f(*a)
+        return g
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(core, "observation_key", counted("key", core.observation_key))
+    mp.setattr(core, "station_codes", counted("station", core.station_codes))
+    try:
+        w = HazardWorld(benchmark_map(16, "sparse", 0).map, FloodConfig("A"),
+                        SensorConfig(station=True))
+        w.reset(np.random.default_rng(0))
+        key = w.key()
+        assert calls == {"key": 1, "station": 1}
+        assert sensors.observation_key(w.proximity().tobytes(), w.sonar(),
+                                       w.station_vector()) == key
+        assert calls["key"] == 2
+    finally:
+        mp.undo()
+
+
+def test_the_key_layout_by_hand():
+    """The window, then sonar N E S W, then the station's region codes (0 dry, 1 forecast,
+    2 hazard); a bad sonar is refused by name."""
+    from hazard_sim import core
+    from hazard_sim.sensors import observation_key
+    out = np.zeros(4, np.uint8)
+    core.station_codes(out, [3, 10, 11, 10**9], 4, 3, 7)   # tick 3, forecast 7 ticks
+    assert out.tolist() == [2, 1, 0, 0]
+    assert observation_key(bytes([0, 1, 2, 0]), (1, 2, 3, 4), out.tobytes()) == \
+        bytes([0, 1, 2, 0, 1, 2, 3, 4, 2, 1, 0, 0])
+    with pytest.raises(ValueError, match="sonar must be 4 ranges"):
+        observation_key(bytes(4), (1, 2, 3))
+
+
+@pytest.mark.parametrize("flood", ["A", "B", "C", "D", "E"])
+@pytest.mark.parametrize("station", [False, True])
+def test_the_kernels_window_reading_equals_the_worlds_live_codes(flood, station):
+    """The one part of the key each side reads in its own representation, the window: the
+    world slices its live code array, the kernel reads static codes + the arrival field. At
+    every tick of random episodes the kernel's key (and its wet rows/columns) is the world's."""
+    from hazard_sim import FloodConfig, HazardWorld, SensorConfig, benchmark_map
+    w = HazardWorld(benchmark_map(24, "dense", 1).map, FloodConfig(flood),
+                    SensorConfig(window=5, station=station, regions=3, forecast=4))
+    v = w.view()
+    p = v.pad
+    rng = np.random.default_rng(3)
+    buf = np.zeros(64, np.uint8)
+    svec = np.zeros(9, np.uint8)
+    wet = np.zeros(2, np.uint64)
+    kk = v.regions
+    ticks = wet_ticks = 0
+    for _ in range(20):
+        w.reset(rng)
+        field = np.full((v.height + 2 * p, v.W), 2**30, np.int32)
+        field[p:p + v.height, p:p + v.width] = w.arrival
+        field = field.ravel()
+        first = w.station.first_arrival.astype(np.int64)
+        while True:
+            x, y = w.agent
+            i = (y + p) * v.W + x + p
+            L = kernel._make_key(buf, svec, v.static, field, v.sonar, first, w.tick, i, x, y,
+                                 v.width, v.W, v.window, v.half, v.use_station, kk, v.forecast,
+                                 wet)
+            assert buf[:L].tobytes() == w.key(), (flood, w.tick)
+            win = w.proximity() == 2
+            rows = sum(1 << r for r in range(v.window) if win[r].any())
+            cols = sum(1 << c for c in range(v.window) if win[:, c].any())
+            assert (int(wet[0]), int(wet[1])) == (rows, cols)
+            ticks += 1
+            wet_ticks += rows > 0
+            if w.done:
+                break
+            w.step(int(rng.integers(8)))
+    assert ticks > 40 and wet_ticks > 5, (ticks, wet_ticks)

@@ -129,6 +129,34 @@ def reward(rw: RewardTerms, status: int, blocked, shaping, d0: float, d1: float,
     return r + sh
 
 
+def observation_key(buf, nn: int, sonar, s: int, station, kk: int) -> int:
+    """The observation key E = (F, S, station), the bytes tabular learners index by, in
+    ``buf``; returns its length ``nn + 4 + kk`` [bytes]. ``buf[:nn]`` holds the ``nn = n * n``
+    window codes already (row-major, north first; 0 free or safe, 1 obstacle, 2 hazard), as the
+    caller's representation reads them (``HazardWorld`` slices its live code array, the
+    compiled kernel reads the static codes and the arrival field); this writes the 4 sonar
+    ranges ``sonar[s:s + 4]`` (N, E, S, W [cells]) and the ``kk = k * k`` region codes
+    ``station[:kk]`` (:func:`station_codes`; ``kk = 0`` without the station: the report's
+    E = (F, S)) after it. With ``sensors.home`` the caller appends the map prior's two bytes
+    (:func:`home_plan`). ``HazardWorld.key``, ``sensors.observation_key`` (the ROS agent's,
+    from messages) and the kernel all build the key with this function. Plain loops: numba
+    compiles them to a few instructions (a slice assignment costs it more than the copy)."""
+    for d in range(4):
+        buf[nn + d] = sonar[s + d]
+    for g in range(kk):
+        buf[nn + 4 + g] = station[g]
+    return nn + 4 + kk
+
+
+def station_codes(out, first, kk: int, tick: int, forecast: int) -> None:
+    """The observation station's hazard-region vector at ``tick`` into ``out[:kk]``, from each
+    region's first arrival tick ``first[g]`` [ticks]: 0 dry, 1 forecast (water within
+    ``forecast`` ticks), 2 hazard (water in the region now)."""
+    for g in range(kk):
+        fa = first[g]
+        out[g] = (1 if fa <= tick else 0) + (1 if fa <= tick + forecast else 0)
+
+
 # home_plan's move order: the four orthogonal moves first, then the diagonals (action numbers)
 HOME_ORDER = (0, 2, 4, 6, 1, 3, 5, 7)
 WEST_ORDER = (6, 7, 5, 0, 4, 1, 3, 2)  # west_plan's: W, NW, SW, N, S, NE, SE, E

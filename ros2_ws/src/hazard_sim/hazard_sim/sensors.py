@@ -163,9 +163,10 @@ class ObservationStation:
         self._by_interval = {}
 
     def compute(self, t: int) -> np.ndarray:
-        """The vector at tick ``t``, computed afresh (no cache)."""
-        fa = self.first_arrival
-        return (fa <= t).astype(np.uint8) + (fa <= t + self.forecast)
+        """The vector at tick ``t``, computed afresh (no cache): :func:`hazard_sim.core.station_codes`."""
+        out = np.empty(self.k * self.k, np.uint8)
+        core.station_codes(out, self.first_arrival.tolist(), len(out), int(t), self.forecast)
+        return out
 
     def vector(self, t: int) -> np.ndarray:
         """The vector at tick ``t`` (read-only, shared: copy to keep)."""
@@ -186,12 +187,17 @@ class ObservationStation:
 
 
 def observation_key(proximity, sonar, station=b"") -> bytes:
-    """The partial observation E = (F, S, station) as the bytes tabular learners index by:
-    the ``n*n`` window codes (row-major, north first), the 4 sonar ranges (N, E, S, W), the
-    ``k*k`` region codes (pass ``b""`` for the report's E = (F, S), ``station=False``).
-    ``HazardWorld.key()`` is a fast path for the same bytes; the ROS agent builds them from
-    messages with this function."""
-    return bytes(proximity) + bytes(sonar) + bytes(station)
+    """The partial observation E = (F, S, station) as the bytes tabular learners index by
+    (:func:`hazard_sim.core.observation_key`, which ``HazardWorld.key`` and the kernel write
+    too): the ``n*n`` window codes (row-major, north first), the 4 sonar ranges (N, E, S, W),
+    the ``k*k`` region codes (pass ``b""`` for the report's E = (F, S), ``station=False``).
+    The ROS agent builds its keys from messages with this function."""
+    window, sonar, station = bytes(proximity), bytes(sonar), bytes(station)
+    if len(sonar) != 4:
+        raise ValueError(f"sonar must be 4 ranges (N, E, S, W), got {len(sonar)}: {tuple(sonar)}")
+    buf = bytearray(window + bytes(4 + len(station)))
+    core.observation_key(buf, len(window), sonar, 0, station, len(station))
+    return bytes(buf)
 
 
 KEY_LEVELS = ("near", "layout", "route")

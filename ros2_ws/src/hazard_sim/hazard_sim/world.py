@@ -349,6 +349,9 @@ class HazardWorld:
         self._terms = self.rewards.terms()
         self.station = ObservationStation(gmap.shape, self.sensors.regions, self.sensors.forecast)
         self._use_station = self.sensors.station
+        self._nn = n * n
+        self._kk = self.station.k ** 2 if self._use_station else 0
+        self._key_buf = bytearray(self._nn + 4 + self._kk)  # key()'s, without the prior's 2
         self._start_cells = self._default_start_cells()
         self._zone_dist: list[float] | None = None
         self._shaping = bool(self.rewards.progress or self.rewards.potential
@@ -573,20 +576,22 @@ class HazardWorld:
         return self.station.vector(self.tick)
 
     def key(self) -> bytes:
-        """The partial observation E = (F, S, station) as compact bytes, for tabular learners:
-        ``n*n`` window codes, 4 sonar ranges, ``k*k`` region codes (``sensors.key_size``);
-        equal to ``sensors.observation_key(proximity(), sonar(), station_vector())``. With
-        ``sensors.station`` false, the report's E = (F, S): no region codes. With
-        ``sensors.home``, 2 more bytes: the map prior, :meth:`home_plan`."""
+        """The partial observation E = (F, S, station) as compact bytes, for tabular learners,
+        written by :func:`hazard_sim.core.observation_key` (as the kernel writes it): ``n*n``
+        window codes (:meth:`proximity`), 4 sonar ranges, ``k*k`` region codes
+        (``sensors.key_size``). With ``sensors.station`` false, the report's E = (F, S): no
+        region codes. With ``sensors.home``, 2 more bytes: the map prior, :meth:`home_plan`."""
         r = self._y + self._pad - self._half
         c = self._x + self._pad - self._half
         win = self._code[r:r + self._n, c:c + self._n].tobytes()
-        k = win + self._sonar_bytes[self._y * self.map.width + self._x]
-        if self._use_station:
-            k += self.station.vector_bytes(self.tick)
+        buf = self._key_buf
+        buf[:self._nn] = win
+        core.observation_key(buf, self._nn, self._sonar_bytes[self._y * self.map.width + self._x],
+                             0, self.station.vector_bytes(self.tick) if self._use_station else b"",
+                             self._kk)
         if self._home:
-            k += bytes(self._plan(win, r, c))
-        return k
+            return bytes(buf) + bytes(self._plan(win, r, c))
+        return bytes(buf)
 
     def _plan(self, win: bytes, r: int, c: int) -> tuple[int, int]:
         """:func:`hazard_sim.core.home_plan` of the window ``win`` whose north-west cell is

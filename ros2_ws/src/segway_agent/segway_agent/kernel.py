@@ -13,8 +13,9 @@ re-implemented: the kernel compiles :mod:`hazard_sim.core`'s functions, the ones
 What one kernel call does (:func:`_train_episodes`, driven by :class:`TrainSession`): for a
 chunk of training episodes (one per map per iteration), the engine step (:mod:`hazard_sim.core`'s
 move rule, status and reward; flooding by the arrival field), the sensors and the
-observation key (window codes, sonar, station vector), its back-off keys
-(:func:`hazard_sim.sensors.key_abstraction`), epsilon-greedy on ``QA + QB`` (or ``Q``), and the
+observation key (the window read from the arrival field, then :mod:`hazard_sim.core`'s
+``observation_key`` and ``station_codes``), its back-off keys (``core.level_key``, as
+:func:`hazard_sim.sensors.key_abstraction`), epsilon-greedy on ``QA + QB`` (or ``Q``), and the
 Double-Q (or Q) update at every level. The learner's random numbers are CPython's: the kernel
 carries the learner's ``random.Random`` state (MT19937, 624 words and an index) and draws
 ``random()`` exactly as CPython does (two 32-bit outputs, 53 bits). What the reference draws
@@ -709,14 +710,22 @@ def _first_arrivals(field, region, out):
             out[g] = field[i]
 
 
+_observation_key = njit(cache=True, inline="always")(core.observation_key)
+_station_codes = njit(cache=True, inline="always")(core.station_codes)
+
+
 @njit(cache=True)
-def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, use_station, kk,
-              forecast, wet):
-    """The observation key (``HazardWorld.key``) into ``buf``, but for the map prior
-    (:func:`_add_home`); its length. A cell reads hazard (2) once its arrival tick has come
-    (water only enters free cells, code 0, so the code is ``static | 2``). Bit ``r`` of
-    ``wet[0]`` / bit ``c`` of ``wet[1]``: whether window row ``r`` / column ``c`` holds hazard
-    (for the back-off keys' water directions)."""
+def _make_key(buf, svec, static, field, sonar, first, tick, i, x, y, w, W, n, half,
+              use_station, kk, forecast, wet):
+    """The observation key (``HazardWorld.key``: :func:`hazard_sim.core.observation_key`)
+    into ``buf``, but for the map prior (:func:`_add_home`); its length. The window is read
+    from the static codes and the arrival field (``HazardWorld`` keeps a live code array
+    instead; the parity tests hold the two equal): a cell reads hazard (2) once its arrival
+    tick has come (water only enters free cells, code 0, so the code is ``static | 2``; a
+    stamped field's closed cells hold ``CLOSED``). Bit ``r`` of ``wet[0]`` / bit ``c`` of
+    ``wet[1]``: whether window row ``r`` / column ``c`` holds hazard (for the back-off keys'
+    water directions). ``svec``: a work array for the station's region codes
+    (:func:`hazard_sim.core.station_codes`)."""
     r0 = i - half * W - half
     L = 0
     rows = np.uint64(0)
@@ -739,16 +748,11 @@ def _make_key(buf, static, field, sonar, first, tick, i, x, y, w, W, n, half, us
             L += 1
     wet[0] = rows
     wet[1] = cols
-    s = (y * w + x) * 4
-    for d in range(4):
-        buf[L] = sonar[s + d]
-        L += 1
+    ks = 0
     if use_station:
-        for g in range(kk):
-            fa = first[g]
-            buf[L] = (1 if fa <= tick else 0) + (1 if fa <= tick + forecast else 0)
-            L += 1
-    return L
+        _station_codes(svec, first, kk, tick, forecast)
+        ks = kk
+    return _observation_key(buf, L, sonar, (y * w + x) * 4, svec, ks)
 
 
 @njit(cache=True)
@@ -1026,6 +1030,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
     first = np.zeros(max(kk, 1), np.int64)
     st = np.zeros(6, np.int64)
     wet = np.zeros(2, np.uint64)
+    svec = np.zeros(max(kk, 1), np.uint8)  # _make_key's work array
     sp = np.zeros(6, np.int64)
     rc, rst = _recall_work(cw)
     onset = cw.onset
@@ -1064,8 +1069,8 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             rc[0][:] = 0
             rst[0] = 0
             rst[1] = 0
-        klen[0] = _make_key(kbuf[0], sta, field, son, first, 0, st[0], x, y, w, W, n, half,
-                            use_station, kk, forecast, wet)
+        klen[0] = _make_key(kbuf[0], svec, sta, field, son, first, 0, st[0], x, y, w, W,
+                            n, half, use_station, kk, forecast, wet)
         if cw.home:
             klen[0] = _add_home(cw, kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0])
         _levels(kinds, kbuf, klen, n, wet)
@@ -1087,8 +1092,8 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             status = st[4]
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
-            klen2[0] = _make_key(kbuf2[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                 W, n, half, use_station, kk, forecast, wet)
+            klen2[0] = _make_key(kbuf2[0], svec, sta, field, son, first, st[3], st[0],
+                                 st[1], st[2], w, W, n, half, use_station, kk, forecast, wet)
             if cw.home:
                 klen2[0] = _add_home(cw, kbuf2[0], klen2[0], sta, saf, zon, rc, rst, st[0])
             _levels(kinds, kbuf2, klen2, n, wet)
@@ -1192,6 +1197,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
     first = np.zeros(max(kk, 1), np.int64)
     st = np.zeros(6, np.int64)
     wet = np.zeros(2, np.uint64)
+    svec = np.zeros(max(kk, 1), np.uint8)  # _make_key's work array
     sp = np.zeros(6, np.int64)
     rc, rst = _recall_work(cw)
     onset = cw.onset
@@ -1219,8 +1225,8 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
         held = 0   # items in the memory ring
         head = 0   # oldest item
         while st[4] == RUNNING:
-            klen[0] = _make_key(kbuf[0], sta, field, son, first, st[3], st[0], st[1], st[2], w,
-                                W, n, half, use_station, kk, forecast, wet)
+            klen[0] = _make_key(kbuf[0], svec, sta, field, son, first, st[3], st[0],
+                                st[1], st[2], w, W, n, half, use_station, kk, forecast, wet)
             if cw.home:
                 klen[0] = _add_home(cw, kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0])
             _levels(kinds, kbuf, klen, n, wet)
