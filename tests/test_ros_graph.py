@@ -188,11 +188,13 @@ def exe(pkg, name):
     return str(p)
 
 
-def start(pkg, name, *ros_args):
+def start(pkg, name, *ros_args, stderr=subprocess.PIPE):
+    """An installed node executable with ``-p`` parameters ``ros_args``; its stderr piped (or
+    to ``stderr``, a file a test can poll while the node runs)."""
     args = [exe(pkg, name)]
     if ros_args:
         args += ["--ros-args", *[a for kv in ros_args for a in ("-p", kv)]]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=stderr, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 

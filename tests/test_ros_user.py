@@ -626,17 +626,23 @@ def test_rviz_config_shows_what_the_graph_publishes():
 
 # --- issue 10, ROS side ---------------------------------------------------------------------
 
-def test_agent_names_the_field_when_the_tables_do_not_fit_the_messages():
+def test_agent_names_the_field_when_the_tables_do_not_fit_the_messages(tmp_path):
     """The agent no longer declares the observation's shape; it checks the table against what
-    the messages carry, and names the field."""
-    procs = [start("hazard_sim", "station"), start("segway_agent", "agent"),
-             start("hazard_sim", "world", "lockstep:=true", "loop:=false", "window:=6")]
-    try:
-        time.sleep(8)  # the lockstep episode runs in well under a second once all are up
-    finally:
-        results = stop_all(procs)
-    err = results[1][2]
-    assert "trained with window 8" in err and "proximity carries size 6" in err, err[-2000:]
+    the messages carry, and names the field (polled in its stderr while it runs)."""
+    log = tmp_path / "agent.err"
+    want = ("trained with window 8", "proximity carries size 6")
+    with open(log, "w") as agent_err:
+        procs = [start("hazard_sim", "station"),
+                 start("segway_agent", "agent", stderr=agent_err),
+                 start("hazard_sim", "world", "lockstep:=true", "loop:=false", "window:=6")]
+        try:
+            end = time.monotonic() + 60
+            while time.monotonic() < end and not all(w in log.read_text() for w in want):
+                time.sleep(0.1)
+        finally:
+            stop_all(procs)
+    err = log.read_text()
+    assert all(w in err for w in want), err[-2000:]
 
 
 def test_package_manifests_are_well_formed():
