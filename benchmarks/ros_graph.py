@@ -7,6 +7,13 @@ messages handled per second, pending schedule and transition history after it. A
 executor in one process (one core). Prints figures only.
 
     source scripts/activate.sh && python benchmarks/ros_graph.py [--episodes 3] [--storm-only]
+
+``--processes`` instead runs the graph as ``ros2 launch`` runs it: the world, the station and
+the agent as three processes (the installed executables, their default parameters but
+``lockstep:=true``, the size, flood A, the seed and pair), free to use every core, and a probe
+in this process that times the world's ``flood_state`` per tick; the same steady-state figure.
+
+    source scripts/activate.sh && python benchmarks/ros_graph.py --processes --sizes 256
 """
 
 from __future__ import annotations
@@ -30,7 +37,11 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=3, help="episodes (pairs) per size")
     ap.add_argument("--storm-only", action="store_true", help="only the /sensor_failure storm")
     ap.add_argument("--storm-seconds", type=float, default=5.0)
+    ap.add_argument("--processes", action="store_true",
+                    help="world, station and agent as three processes (as ros2 launch runs them)")
     args = ap.parse_args()
+    if args.processes:
+        return processes(args.sizes, args.episodes)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     ctx = rclpy.Context()
@@ -131,6 +142,88 @@ def storm(ctx, seconds: float, rate: float = 1000.0) -> None:
             ex.remove_node(n)
             n.destroy_node()
         ex.shutdown()
+
+
+def processes(sizes, episodes: int) -> int:
+    """The graph as three processes (see the module docstring); prints ticks/s per size."""
+    import pathlib
+    import signal
+    import subprocess
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from hazard_msgs.msg import EpisodeOutcome, FloodState
+    from hazard_sim.nodes.common.qos import LATCHED_LOG, STREAM
+
+    install = pathlib.Path(__file__).resolve().parents[1] / "ros2_ws" / "install"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "?"
+    print(f"# ros_graph --processes: ROS 2 Jazzy rclpy (PyPI wheels), rmw "
+          f"{os.environ.get('RMW_IMPLEMENTATION', 'default')}, world / station / agent as three "
+          f"processes on {cores} cores, lockstep, flood A, A* in the Action phase")
+    print(f"{'size':>5} {'episodes':>8} {'ticks':>6} {'ticks/s':>8}   (steady state, start-up excluded)")
+    probe = Node("ros_graph_probe", context=ctx)
+    times: dict[int, float] = {}
+    outcomes: list = []
+    probe.create_subscription(FloodState, "flood_state",
+                              lambda m: times.setdefault(m.tick, time.perf_counter()), STREAM)
+    probe.create_subscription(EpisodeOutcome, "outcome",
+                              lambda m: outcomes.append(m) if m.status != EpisodeOutcome.RUNNING else None,
+                              LATCHED_LOG)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(probe)
+
+    def episode(size: int, pair: int):
+        """perf_counter at each tick the probe received, or None when it missed over a tenth
+        (the world steps once the agent is there, the probe may be matched later)."""
+        times.clear()
+        outcomes.clear()
+        world = [f"size:={size}", "flood_type:=A", f"seed:={pair}", f"pair_index:={pair}",
+                 "lockstep:=true", "loop:=false"]
+        procs = [subprocess.Popen([str(install / pkg / "lib" / pkg / name), "--ros-args",
+                                   *[a for kv in kvs for a in ("-p", kv)]],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                 for pkg, name, kvs in (("hazard_sim", "station", []), ("segway_agent", "agent", []),
+                                        ("hazard_sim", "world", world))]
+        try:
+            end = time.monotonic() + 600
+            while not outcomes and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+        finally:
+            for p in procs:
+                p.send_signal(signal.SIGINT)
+            for p in procs:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        if not outcomes:
+            raise RuntimeError(f"no outcome within 600 s at size {size}, pair {pair}")
+        last = outcomes[-1].tick
+        t = [times[k] for k in sorted(times) if 1 <= k <= last]
+        return t if len(t) >= max(2, 0.9 * last) else None
+
+    try:
+        for size in sizes:
+            ticks = secs = 0.0
+            for pair in range(episodes):
+                for _ in range(3):
+                    t = episode(size, pair)
+                    if t is not None:
+                        break
+                else:
+                    raise RuntimeError(f"the probe missed most ticks three times at size {size}, pair {pair}")
+                ticks += len(t) - 1
+                secs += t[-1] - t[0]
+            print(f"{size:>5} {episodes:>8} {int(ticks):>6} {ticks / secs:>8.0f}", flush=True)
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return 0
 
 
 if __name__ == "__main__":

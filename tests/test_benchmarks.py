@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
@@ -18,3 +20,14 @@ def test_city_scale_runs_and_checks_the_three_astar_modes_agree():
     for name in ("a*", "a*-now"):
         assert f"[16] evaluate {name}, flood A, 6 episodes" in r.stdout, r.stdout
     assert r.stdout.count("in every mode (same outcomes)") == 2, r.stdout
+
+
+def test_ros_graph_as_three_processes_prints_its_rate():
+    """ros_graph.py --processes starts the installed world, station and agent executables as
+    ros2 launch does and prints the steady-state ticks/s row (no speed is checked)."""
+    pytest.importorskip("rclpy")
+    r = subprocess.run([sys.executable, str(BENCH / "ros_graph.py"), "--processes", "--sizes", "32",
+                        "--episodes", "1"], capture_output=True, text=True, timeout=300, cwd=BENCH)
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    rows = [line.split() for line in r.stdout.splitlines() if line.split()[:2] == ["32", "1"]]
+    assert len(rows) == 1 and int(rows[0][2]) > 10 and float(rows[0][3]) > 0, r.stdout
