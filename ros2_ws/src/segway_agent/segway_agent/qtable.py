@@ -467,14 +467,13 @@ def _load(z, path, expect_observation, expect_learner):
                 raise QTableError(f"{path}: table q{t} (back-off level {t // nt}) holds a "
                                   f"{len(states[bad])}-byte state; that level's keys are "
                                   f"{want} bytes")
-        rows = q.tolist()
-        learner.tables[t] = {states[i]: rows[i] for i in keep}
+        # only the rows this table holds become lists (a back-off level holds few of them)
+        learner.tables[t] = dict(zip([states[i] for i in keep], q[keep].tolist()))
         if config.alpha_visits or f"visits{t}" in z.files:
             vis = _array(z, f"visits{t}", path, "i", (N, n_actions))
             if (vis < 0).any():
                 raise QTableError(f"{path}: visits{t} holds negative counts")
-            vis = vis.tolist()
-            learner.visits[t] = {states[i]: vis[i] for i in keep}
+            learner.visits[t] = dict(zip([states[i] for i in keep], vis[keep].tolist()))
     try:  # the schema checked every field of the state (LearnerState)
         learner.set_state(meta["state"])
     except (KeyError, TypeError, ValueError, OverflowError) as exc:  # pragma: no cover
