@@ -33,6 +33,12 @@ per-level dicts. They grow by doubling (load factor at most 1/2), are converted 
 learner's dicts (lazily: a learner trained here builds its dicts when they are first read), and
 are saved in the same Q-table file format (:func:`.qtable.save_learner` with ``tables=``).
 
+Records and inlining: the per-step functions that take the :class:`CellWorlds` record
+(``_step``, ``_stamp_until``, ``_add_home``, ``_recall``) are inlined into the episode loops
+(``inline="always"``, numba's IR inliner). As calls, each one passed the record of some
+fifteen arrays, and that cost about a quarter of a training step: 128x128 A trained at 0.90M
+steps/s with them as calls and 1.18M with ``_step`` inlined (one pinned core, same episodes).
+
 Switch: ``HAZARD_KERNEL=0`` in the environment (or ``--no-kernel`` on ``train`` /
 ``evaluate`` / ``benchmark``) uses the reference loops (the learner's ``run_episode``, the
 policy's ``act``). The first call compiles the kernel (19 s of CPU here: :func:`warm_up`
@@ -629,7 +635,7 @@ def level_kinds(backoff: str) -> np.ndarray:
 
 
 # --- the episode ------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stamp_until(cw, limit, sp, counts, cells, field, first):
     """Stamp flood E's pings born at ticks <= ``limit`` that are not stamped yet (``sp`` =
     [next tick index, its end, next cell, cells end, first tick index]) into ``field``, and
@@ -755,7 +761,7 @@ def _make_key(buf, svec, static, field, sonar, first, tick, i, x, y, w, W, n, ha
     return _observation_key(buf, L, sonar, (y * w + x) * 4, svec, ks)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_home(cw, buf, L, static, saf, zone, rc, rst, i):
     """With ``home``, the map prior ends the key (``buf[:L]``, its window first, as
     :func:`_make_key` wrote it): :func:`hazard_sim.core.home_plan` of that window on the map's
@@ -840,7 +846,7 @@ def _recall_work(cw):
             np.zeros(H, np.float64), np.zeros(H, np.int64)), rst
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _recall(cw, win, static, saf, zone, rc, rst, i, r0):
     """``HazardWorld._observe`` then ``_prior_zone``: the window into the memory of water
     (``rc[0]``: seen, one per padded cell; ``cw.margin`` round it), the distances without it
@@ -962,7 +968,7 @@ _status_after_tick = njit(cache=True)(core.status_after_tick)
 _reward = njit(cache=True)(core.reward)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _step(cw, sta, allo, saf, field, zon, zpr, st, a):
     """``HazardWorld.step`` on map arrays ``sta`` (codes), ``allo`` (moves), ``saf`` (safe),
     ``zon`` (zone distance), ``zpr`` (the distances the map prior read before the step: ``zon``
