@@ -9,6 +9,7 @@ saved files byte for byte.
 from __future__ import annotations
 
 import json
+import os
 import random
 from dataclasses import replace
 
@@ -456,6 +457,11 @@ def test_the_key_layout_by_hand():
         bytes([0, 1, 2, 0, 1, 2, 3, 4, 2, 1, 0, 0])
     with pytest.raises(ValueError, match="sonar must be 4 ranges"):
         observation_key(bytes(4), (1, 2, 3))
+    # an int64 array is its values, not its 8-byte raw buffer; out-of-range values are refused
+    assert observation_key(np.array([0, 1, 2, 0]), np.array([1, 2, 3, 4]), np.array([2, 1])) == \
+        bytes([0, 1, 2, 0, 1, 2, 3, 4, 2, 1])
+    with pytest.raises(ValueError, match="station must be ints in 0-255"):
+        observation_key(bytes(4), (1, 2, 3, 4), [0, 300])
 
 
 @pytest.mark.parametrize("flood", ["A", "B", "C", "D", "E"])
@@ -498,3 +504,41 @@ def test_the_kernels_window_reading_equals_the_worlds_live_codes(flood, station)
                 break
             w.step(int(rng.integers(8)))
     assert ticks > 40 and wet_ticks > 5, (ticks, wet_ticks)
+
+
+def test_an_edit_to_core_recompiles_the_kernel_that_inlines_it(tmp_path):
+    """numba's disk cache notices an edit to a function's own file only; the kernel compiles
+    hazard_sim.core's functions into its own. With segway_agent._numba_cache the kernel's
+    cached _make_key is recompiled after core.observation_key changes (before, the second
+    process ran the old machine code from the cache)."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from hazard_sim import core
+    src = tmp_path / "src"
+    for pkg in (Path(core.__file__).resolve().parent, Path(kernel.__file__).resolve().parent):
+        shutil.copytree(pkg, src / pkg.name, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    code = ("import numpy as np\n"
+            "from segway_agent import kernel\n"
+            "buf = np.zeros(16, np.uint8); st = np.zeros(9, np.uint8); w = np.zeros(2, np.uint64)\n"
+            "L = kernel._make_key(buf, np.zeros(1, np.uint8), st, np.full(9, 2**30, np.int32),"
+            " np.array([1, 2, 3, 4], np.uint8), np.zeros(1, np.int64), 0, 4, 0, 0, 1, 3, 3, 1,"
+            " False, 0, 0, w)\n"
+            "print(buf[:L].tolist())\n")
+    env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run():
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                           timeout=300, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        return r.stdout.strip().splitlines()[-1]
+
+    assert run() == "[0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 2, 3, 4]"  # 3x3 window, then sonar
+    f = src / "hazard_sim" / "core.py"
+    text = f.read_text()
+    old = "        buf[nn + d] = sonar[s + d]\n"
+    assert old in text
+    f.write_text(text.replace(old, "        buf[nn + d] = sonar[s + d] + 10\n"))
+    assert run() == "[0, 0, 0, 0, 0, 0, 0, 0, 0, 11, 12, 13, 14]"

@@ -191,13 +191,29 @@ def observation_key(proximity, sonar, station=b"") -> bytes:
     (:func:`hazard_sim.core.observation_key`, which ``HazardWorld.key`` and the kernel write
     too): the ``n*n`` window codes (row-major, north first), the 4 sonar ranges (N, E, S, W),
     the ``k*k`` region codes (pass ``b""`` for the report's E = (F, S), ``station=False``).
-    The ROS agent builds its keys from messages with this function."""
-    window, sonar, station = bytes(proximity), bytes(sonar), bytes(station)
+    The ROS agent builds its keys from messages with this function. Each part is bytes or a
+    sequence / array of ints in 0-255 (anything else is a ``ValueError`` naming the part)."""
+    window, sonar, station = (_key_bytes(proximity, "proximity"), _key_bytes(sonar, "sonar"),
+                              _key_bytes(station, "station"))
     if len(sonar) != 4:
         raise ValueError(f"sonar must be 4 ranges (N, E, S, W), got {len(sonar)}: {tuple(sonar)}")
     buf = bytearray(window + bytes(4 + len(station)))
     core.observation_key(buf, len(window), sonar, 0, station, len(station))
     return bytes(buf)
+
+
+def _key_bytes(part, name: str) -> bytes:
+    """``part`` of an observation key as bytes: bytes as they are, else its ints, each 0-255
+    (an int64 array's raw buffer would be 8 bytes per value)."""
+    if isinstance(part, (bytes, bytearray, memoryview)):
+        return bytes(part)
+    a = np.asarray(part)
+    if a.size == 0:
+        return b""
+    if a.dtype.kind not in "iub" or a.min() < 0 or a.max() > 255:
+        raise ValueError(f"{name} must be ints in 0-255 (cell codes, ranges [cells], region "
+                         f"codes), got {part!r}")
+    return a.astype(np.uint8).tobytes()
 
 
 KEY_LEVELS = ("near", "layout", "route")
