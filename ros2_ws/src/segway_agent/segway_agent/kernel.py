@@ -44,7 +44,9 @@ Switch: ``HAZARD_KERNEL=0`` in the environment (or ``--no-kernel`` on ``train`` 
 policy's ``act``). The first call compiles the kernel (19 s of CPU here: :func:`warm_up`
 with an empty cache) and caches the machine code on disk (numba's ``cache=True``:
 ``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``); :func:`warm_up` reports which
-happened.
+happened. An edit to ``hazard_sim/core.py``, this file, the baseline episodes or the planner
+recompiles them all (:mod:`._numba_cache`: numba itself only notices an edit to a
+function's own file).
 """
 
 from __future__ import annotations
@@ -69,6 +71,9 @@ try:  # numba is a dependency (requirements.txt); the Python path still works wi
     import numba
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     numba = None
+if numba is not None:  # before the first njit: edits to core.py etc. recompile (_numba_cache)
+    from . import _numba_cache
+    _numba_cache.install()
 
 
 def njit(*args, **kwargs):
