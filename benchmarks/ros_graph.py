@@ -39,9 +39,11 @@ def main() -> int:
     ap.add_argument("--storm-seconds", type=float, default=5.0)
     ap.add_argument("--processes", action="store_true",
                     help="world, station and agent as three processes (as ros2 launch runs them)")
+    ap.add_argument("--timeout", type=float, default=600.0,
+                    help="with --processes: the longest an episode may take [s]")
     args = ap.parse_args()
     if args.processes:
-        return processes(args.sizes, args.episodes)
+        return processes(args.sizes, args.episodes, args.timeout)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     ctx = rclpy.Context()
@@ -144,11 +146,21 @@ def storm(ctx, seconds: float, rate: float = 1000.0) -> None:
         ex.shutdown()
 
 
-def processes(sizes, episodes: int) -> int:
-    """The graph as three processes (see the module docstring); prints ticks/s per size."""
+def _signal_group(proc, sig) -> None:
+    """Send ``sig`` to ``proc``'s process group (it was started in a session of its own)."""
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def processes(sizes, episodes: int, timeout: float = 600.0) -> int:
+    """The graph as three processes (see the module docstring); prints ticks/s per size.
+    ``timeout``: the longest an episode may take [s]."""
     import pathlib
     import signal
     import subprocess
+    import tempfile
     import time
 
     from rclpy.executors import SingleThreadedExecutor
@@ -177,47 +189,65 @@ def processes(sizes, episodes: int) -> int:
     ex.add_node(probe)
 
     def episode(size: int, pair: int):
-        """perf_counter at each tick the probe received, or None when it missed over a tenth
-        (the world steps once the agent is there, the probe may be matched later)."""
+        """(ticks, seconds) from the first to the last tick the probe received, or None when
+        it missed over a tenth (the world steps once the agent is there; the probe may be
+        matched later). The nodes run in their own process groups, their stderr in files
+        shown if the episode does not end."""
         times.clear()
         outcomes.clear()
         world = [f"size:={size}", "flood_type:=A", f"seed:={pair}", f"pair_index:={pair}",
                  "lockstep:=true", "loop:=false"]
-        procs = [subprocess.Popen([str(install / pkg / "lib" / pkg / name), "--ros-args",
-                                   *[a for kv in kvs for a in ("-p", kv)]],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                 for pkg, name, kvs in (("hazard_sim", "station", []), ("segway_agent", "agent", []),
-                                        ("hazard_sim", "world", world))]
+        procs, logs = [], []
         try:
-            end = time.monotonic() + 600
+            for pkg, name, kvs in (("hazard_sim", "station", []), ("segway_agent", "agent", []),
+                                   ("hazard_sim", "world", world)):
+                logs.append(tempfile.TemporaryFile("w+"))
+                procs.append(subprocess.Popen(
+                    [str(install / pkg / "lib" / pkg / name), "--ros-args",
+                     *[a for kv in kvs for a in ("-p", kv)]],
+                    stdout=subprocess.DEVNULL, stderr=logs[-1], start_new_session=True))
+            end = time.monotonic() + timeout
             while not outcomes and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
         finally:
             for p in procs:
-                p.send_signal(signal.SIGINT)
+                _signal_group(p, signal.SIGINT)
             for p in procs:
                 try:
                     p.wait(timeout=20)
                 except subprocess.TimeoutExpired:
-                    p.kill()
+                    _signal_group(p, signal.SIGKILL)
+                    p.wait()
         if not outcomes:
-            raise RuntimeError(f"no outcome within 600 s at size {size}, pair {pair}")
+            tails = []
+            for name, log in zip(("station", "agent", "world"), logs):
+                log.seek(0)
+                tails.append(f"--- {name} stderr (end) ---\n{log.read()[-1500:]}")
+            raise RuntimeError(f"no outcome within {timeout:g} s at size {size}, pair {pair}\n"
+                               + "\n".join(tails))
+        for log in logs:
+            log.close()
         last = outcomes[-1].tick
-        t = [times[k] for k in sorted(times) if 1 <= k <= last]
-        return t if len(t) >= max(2, 0.9 * last) else None
+        if last < 2:
+            raise RuntimeError(f"the episode at size {size}, pair {pair} ended at tick {last}: too "
+                               f"short to time")
+        ks = [k for k in sorted(times) if 1 <= k <= last]
+        if len(ks) < max(2, 0.9 * last):
+            return None
+        return ks[-1] - ks[0], times[ks[-1]] - times[ks[0]]
 
     try:
         for size in sizes:
             ticks = secs = 0.0
             for pair in range(episodes):
                 for _ in range(3):
-                    t = episode(size, pair)
-                    if t is not None:
+                    got = episode(size, pair)
+                    if got is not None:
                         break
                 else:
                     raise RuntimeError(f"the probe missed most ticks three times at size {size}, pair {pair}")
-                ticks += len(t) - 1
-                secs += t[-1] - t[0]
+                ticks += got[0]
+                secs += got[1]
             print(f"{size:>5} {episodes:>8} {int(ticks):>6} {ticks / secs:>8.0f}", flush=True)
     finally:
         ex.shutdown()

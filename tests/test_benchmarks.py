@@ -27,7 +27,8 @@ def test_ros_graph_as_three_processes_prints_its_rate():
     ros2 launch does and prints the steady-state ticks/s row (no speed is checked)."""
     pytest.importorskip("rclpy")
     r = subprocess.run([sys.executable, str(BENCH / "ros_graph.py"), "--processes", "--sizes", "32",
-                        "--episodes", "1"], capture_output=True, text=True, timeout=300, cwd=BENCH)
+                        "--episodes", "1", "--timeout", "120"], capture_output=True, text=True, timeout=450,
+                       cwd=BENCH)
     assert r.returncode == 0, r.stdout + r.stderr[-3000:]
     rows = [line.split() for line in r.stdout.splitlines() if line.split()[:2] == ["32", "1"]]
     assert len(rows) == 1 and int(rows[0][2]) > 10 and float(rows[0][3]) > 0, r.stdout

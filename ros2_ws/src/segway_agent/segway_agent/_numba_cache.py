@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
+from typing import Any
 
 from hazard_sim import core as _core
 
@@ -45,16 +46,16 @@ def install() -> str:
         return STATUS
     try:
         from numba.core import caching
-        impl = caching.CacheImpl
+        impl: Any = caching.CacheImpl
         numba_locators = list(impl._locator_classes)
-        base = caching._CacheLocator
+        base: Any = caching._CacheLocator
     except (ImportError, AttributeError) as exc:  # pragma: no cover - another numba
         STATUS = f"not installed: this numba has no CacheImpl locator list ({exc})"
         return STATUS
     files = {os.path.normcase(p) for p in SOURCES}
     stamp_digest = digest()
 
-    class DependencyStampedLocator(base):
+    class DependencyStampedLocator(base):  # type: ignore[misc,valid-type]
         """numba's locator for the function, with the sources' digest in its stamp."""
 
         def __init__(self, inner):
