@@ -12,6 +12,8 @@ executor in one process (one core). Prints figures only.
 the agent as three processes (the installed executables, their default parameters but
 ``lockstep:=true``, the size, flood A, the seed and pair), free to use every core, and a probe
 in this process that times the world's ``flood_state`` per tick; the same steady-state figure.
+The agent starts once the probe hears the world's tick 0, so every tick from 1 is timed
+(``ROS_GRAPH_DEBUG=1`` prints what an episode the probe saw too little of received).
 
     source scripts/activate.sh && python benchmarks/ros_graph.py --processes --sizes 256
 """
@@ -165,6 +167,7 @@ def processes(sizes, episodes: int, timeout: float = 600.0) -> int:
 
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from rclpy.qos import QoSProfile
 
     from hazard_msgs.msg import EpisodeOutcome, FloodState
     from hazard_sim.nodes.common.qos import LATCHED_LOG, STREAM
@@ -180,8 +183,10 @@ def processes(sizes, episodes: int, timeout: float = 600.0) -> int:
     probe = Node("ros_graph_probe", context=ctx)
     times: dict[int, float] = {}
     outcomes: list = []
+    deep = QoSProfile(depth=1000, history=STREAM.history, reliability=STREAM.reliability,
+                      durability=STREAM.durability)  # a probe that falls behind drops nothing
     probe.create_subscription(FloodState, "flood_state",
-                              lambda m: times.setdefault(m.tick, time.perf_counter()), STREAM)
+                              lambda m: times.setdefault(m.tick, time.perf_counter()), deep)
     probe.create_subscription(EpisodeOutcome, "outcome",
                               lambda m: outcomes.append(m) if m.status != EpisodeOutcome.RUNNING else None,
                               LATCHED_LOG)
@@ -190,23 +195,31 @@ def processes(sizes, episodes: int, timeout: float = 600.0) -> int:
 
     def episode(size: int, pair: int):
         """(ticks, seconds) from the first to the last tick the probe received, or None when
-        it missed over a tenth (the world steps once the agent is there; the probe may be
-        matched later). The nodes run in their own process groups, their stderr in files
+        those span less than four fifths of the episode (the world steps once the agent is
+        there; the probe may be matched later). The nodes run in their own process groups, their stderr in files
         shown if the episode does not end."""
         times.clear()
         outcomes.clear()
         world = [f"size:={size}", "flood_type:=A", f"seed:={pair}", f"pair_index:={pair}",
                  "lockstep:=true", "loop:=false"]
         procs, logs = [], []
+
+        def launch(pkg, name, kvs):
+            logs.append(tempfile.TemporaryFile("w+"))
+            procs.append(subprocess.Popen(
+                [str(install / pkg / "lib" / pkg / name), "--ros-args",
+                 *[a for kv in kvs for a in ("-p", kv)]],
+                stdout=subprocess.DEVNULL, stderr=logs[-1], start_new_session=True))
+
         try:
-            for pkg, name, kvs in (("hazard_sim", "station", []), ("segway_agent", "agent", []),
-                                   ("hazard_sim", "world", world)):
-                logs.append(tempfile.TemporaryFile("w+"))
-                procs.append(subprocess.Popen(
-                    [str(install / pkg / "lib" / pkg / name), "--ros-args",
-                     *[a for kv in kvs for a in ("-p", kv)]],
-                    stdout=subprocess.DEVNULL, stderr=logs[-1], start_new_session=True))
+            # the world first: it re-sends tick 0 until its controller is there, so once the
+            # probe hears it, the probe sees every tick the agent then drives
+            launch("hazard_sim", "station", [])
+            launch("hazard_sim", "world", world)
             end = time.monotonic() + timeout
+            while not times and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+            launch("segway_agent", "agent", [])
             while not outcomes and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
         finally:
@@ -220,7 +233,7 @@ def processes(sizes, episodes: int, timeout: float = 600.0) -> int:
                     p.wait()
         if not outcomes:
             tails = []
-            for name, log in zip(("station", "agent", "world"), logs):
+            for name, log in zip(("station", "world", "agent"), logs):
                 log.seek(0)
                 tails.append(f"--- {name} stderr (end) ---\n{log.read()[-1500:]}")
             raise RuntimeError(f"no outcome within {timeout:g} s at size {size}, pair {pair}\n"
@@ -232,7 +245,10 @@ def processes(sizes, episodes: int, timeout: float = 600.0) -> int:
             raise RuntimeError(f"the episode at size {size}, pair {pair} ended at tick {last}: too "
                                f"short to time")
         ks = [k for k in sorted(times) if 1 <= k <= last]
-        if len(ks) < max(2, 0.9 * last):
+        if len(ks) < 2 or ks[-1] - ks[0] < 0.8 * last:  # matched late: too little of it seen
+            if os.environ.get("ROS_GRAPH_DEBUG"):
+                print(f"# size {size} pair {pair}: {len(ks)} ticks received of {last}, "
+                      f"{ks[:3]} .. {ks[-3:]}", flush=True)
             return None
         return ks[-1] - ks[0], times[ks[-1]] - times[ks[0]]
 
