@@ -316,12 +316,20 @@ def test_two_graphs_side_by_side_under_namespaces(ctx):
     try:
         # six processes start on a shared machine: allow them a minute to reach ACTION
         assert spin_until(ex, lambda: all(AgentPhase.ACTION in p for p in phases.values()), timeout=60), phases
+        assert spin_until(ex, lambda: fail.get_subscription_count() > 0, timeout=30)  # robot1's agent
         fail.publish(SensorFailure(failed=True, reason="only robot1"))
         terminal = (AgentPhase.SUCCEEDED, AgentPhase.FAILED)
-        assert spin_until(ex, lambda: all(p and p[-1] in terminal for p in phases.values()), timeout=60)
-        assert AgentPhase.INSURANCE in phases["robot1"]
-        assert AgentPhase.INSURANCE not in phases["robot2"]  # its own graph, untouched
-        assert phases["robot2"][-1] == AgentPhase.SUCCEEDED  # A* all the way
+        # each graph's first episode ended (not both at once: the worlds loop, and a terminal
+        # phase lasts loop_delay = 3 s, so two ends a few seconds apart never overlap)
+        assert spin_until(ex, lambda: all(any(x in terminal for x in p) for p in phases.values()),
+                          timeout=60), phases
+
+        def first_episode(p):
+            return p[:next(i for i, x in enumerate(p) if x in terminal) + 1]
+        r1, r2 = first_episode(phases["robot1"]), first_episode(phases["robot2"])
+        assert AgentPhase.INSURANCE in r1, phases
+        assert AgentPhase.INSURANCE not in phases["robot2"], phases  # its own graph, untouched
+        assert r2[-1] == AgentPhase.SUCCEEDED, phases  # A* all the way
     finally:
         ex.remove_node(probe)
         probe.destroy_node()
