@@ -545,7 +545,7 @@ def test_the_margin_round_water_seen_is_one_distance_in_numpy_and_compiled():
             assert np.array_equal(grid & 2 > 0, dilate(seen, margin) if margin else seen & False)
             P = len(v.static)
             args = (v.static, marks, v.safe, v.W, w._prior._far)
-            scratch = (np.empty(P, np.int64), cost, np.empty(9 * P), np.empty(9 * P, np.int64))
+            scratch = (np.empty(P, np.int64), cost, np.empty(9 * P, np.int64), np.empty(9 * P, np.int64))
             plain, compiled = np.empty(P), np.empty(P)
             core.recall_distance(*args, plain, *scratch)
             kernel._recall_distance(*args, compiled, *scratch)

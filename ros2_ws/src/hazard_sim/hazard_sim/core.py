@@ -498,7 +498,7 @@ def recall_observe(win, seen, zone, z0: int, zs: int, n: int, far: float, margin
 
 
 def recall_distance(static, seen, safe, W: int, far: float, out, queue, cost: int,
-                    heap_d, heap_i) -> None:
+                    pool_cell, pool_next) -> None:
     """The free-path distance [moves] to the safe zone on the static map with every cell seen
     wet (``seen`` bit 0) closed as well (padded grid, one value per cell in ``out``): a search
     from the safe cells that are neither obstacles (``static`` code 1; the padding is) nor seen
@@ -506,10 +506,12 @@ def recall_distance(static, seen, safe, W: int, far: float, out, queue, cost: in
     rule). Every move costs 1, and ``cost`` more [moves] onto a cell near water (``seen`` bit 1,
     ``sensors.recall_margin_cost``): counted for every cell of the way but the safe cell it
     ends on. Breadth-first when ``cost`` is 0 (``queue``: int scratch of one entry per cell),
-    else Dijkstra on a binary heap (``heap_d`` float, ``heap_i`` int scratch, ``9 * len(out)``
-    entries each). Unreached cells, and distances of ``far`` or more, read ``far``, as
-    :func:`hazard_sim.world.zone_distance` on the padded grid does. With nothing seen it equals
-    the static ``zone``."""
+    else Dijkstra with a bucket queue (Dial's algorithm: the costs are whole moves, so
+    ``cost + 2`` circular buckets of entry lists; ``pool_cell`` / ``pool_next``: int scratch of
+    ``9 * len(out)`` entries each). Shortest distances are unique, so the numbers do not
+    depend on the queue (a binary heap gave the same). Unreached cells, and distances of
+    ``far`` or more, read ``far``, as :func:`hazard_sim.world.zone_distance` on the padded grid
+    does. With nothing seen it equals the static ``zone``."""
     P = static.shape[0]
     tail = 0
     for i in range(P):
@@ -518,37 +520,36 @@ def recall_distance(static, seen, safe, W: int, far: float, out, queue, cost: in
             out[i] = 0.0
             queue[tail] = i
             tail += 1
-    size = 0
+    C = cost + 2  # buckets: more than the longest move (1 + cost), so distances never collide
+    heads = np.full(max(C, 1), -1, np.int64)
+    used = 0
+    pending = 0
     if cost != 0:
-        for k in range(tail):  # every source at distance 0: already a heap
-            heap_d[k] = 0.0
-            heap_i[k] = queue[k]
-        size = tail
+        for k in range(tail):  # every source in bucket 0
+            pool_cell[used] = queue[k]
+            pool_next[used] = heads[0]
+            heads[0] = used
+            used += 1
+        pending = tail
         tail = 0
     q = 0
-    while q < tail or size > 0:
+    d = 0  # the bucket queue's distance now [moves]
+    while q < tail or pending > 0:
         if cost == 0:  # breadth-first: the queue is in distance order
             cur = queue[q]
             q += 1
-            d = out[cur]
-        else:  # Dijkstra: pop the heap's least entry, skip it if stale
-            d = heap_d[0]
-            cur = heap_i[0]
-            size -= 1
-            heap_d[0] = heap_d[size]
-            heap_i[0] = heap_i[size]
-            k = 0
-            while 2 * k + 1 < size:
-                m = 2 * k + 1
-                if m + 1 < size and heap_d[m + 1] < heap_d[m]:
-                    m += 1
-                if heap_d[m] >= heap_d[k]:
-                    break
-                heap_d[m], heap_d[k] = heap_d[k], heap_d[m]
-                heap_i[m], heap_i[k] = heap_i[k], heap_i[m]
-                k = m
-            if d > out[cur]:
+            dist = out[cur]
+        else:  # the next entry of the least non-empty bucket; skip it if improved since
+            e = heads[d % C]
+            if e < 0:
+                d += 1
                 continue
+            heads[d % C] = pool_next[e]
+            pending -= 1
+            cur = pool_cell[e]
+            if out[cur] < d:
+                continue
+            dist = out[cur]
         for a in range(8):
             dx = _DX[a]
             dy = _DY[a]
@@ -560,9 +561,10 @@ def recall_distance(static, seen, safe, W: int, far: float, out, queue, cost: in
                 o2 = cur + dy * W
                 if (static[o1] == 1 or seen[o1] & 1) and (static[o2] == 1 or seen[o2] & 1):
                     continue
-            nd = d + 1.0
+            step = 1
             if seen[j] & 2:
-                nd += cost
+                step += cost
+            nd = dist + step
             if out[j] >= 0.0 and out[j] <= nd:
                 continue
             out[j] = nd
@@ -570,17 +572,12 @@ def recall_distance(static, seen, safe, W: int, far: float, out, queue, cost: in
                 queue[tail] = j
                 tail += 1
             else:
-                p = size
-                size += 1
-                heap_d[p] = nd
-                heap_i[p] = j
-                while p > 0:
-                    k = (p - 1) // 2
-                    if heap_d[k] <= heap_d[p]:
-                        break
-                    heap_d[k], heap_d[p] = heap_d[p], heap_d[k]
-                    heap_i[k], heap_i[p] = heap_i[p], heap_i[k]
-                    p = k
+                b2 = (d + step) % C
+                pool_cell[used] = j
+                pool_next[used] = heads[b2]
+                heads[b2] = used
+                used += 1
+                pending += 1
     for i in range(P):
         if out[i] < 0.0 or out[i] > far:
             out[i] = far

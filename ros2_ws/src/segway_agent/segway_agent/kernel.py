@@ -845,10 +845,10 @@ def _recall_work(cw):
     """:func:`_recall`'s memory and scratch (``rc``, ``rst``; one-element dummies without
     recall)."""
     P = cw.static.shape[1] if cw.recall else 1
-    H = 9 * P if cw.margin_cost else 1  # the margin's Dijkstra heap
+    H = 9 * P if cw.margin_cost else 1  # the margin's Dijkstra: its bucket queue's entries
     rst = np.zeros(3, np.int64)
     return (np.zeros(P, np.uint8), np.zeros(P, np.float64), np.zeros(P, np.int64),
-            np.zeros(H, np.float64), np.zeros(H, np.int64)), rst
+            np.zeros(H, np.int64), np.zeros(H, np.int64)), rst
 
 
 @njit(cache=True, inline="always")
@@ -858,7 +858,7 @@ def _recall(cw, win, static, saf, zone, rc, rst, i, r0):
     (``rc[1]``, ``cw.margin_cost``) recomputed when a newly seen cell was on a way home; the
     static ``zone`` until then and where the robot (padded cell ``i``) is cut off. ``rst`` =
     [dirty, recomputed, whether the key read ``rc[1]``]; a new episode sets ``rc[0]`` and
-    ``rst[:2]`` to 0. ``rc[3]``, ``rc[4]``: the margin's heap scratch."""
+    ``rst[:2]`` to 0. ``rc[3]``, ``rc[4]``: the margin's bucket-queue scratch."""
     seen = rc[0]
     known = rc[1]
     W, far = cw.W, cw.far
