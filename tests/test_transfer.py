@@ -178,3 +178,17 @@ def test_results_table_joins_seeds_baselines_and_the_report_protocol(tmp_path):
     assert transfer_main(["table", "--scores", str(scores), str(s1), "--benchmark", str(bench),
                           "--out", str(out)]) == 0
     assert "| 32 | sparse | A | 99 | 80 (70-90) | 100 | 80 |" in out.read_text()
+
+
+def test_a_bare_transfer_score_scores_the_shipped_table(tmp_path):
+    """`transfer score` without --qtable used to write a CSV with a header and no rows."""
+    from segway_agent.cli.transfer import main
+    from segway_agent.transfer import INSURANCE_QTABLE
+    out = tmp_path / "score.csv"
+    assert main(["score", "--sizes", "32", "--densities", "sparse", "--floods", "A", "--maps", "0",
+                 "--pairs", "2", "--out", str(out)]) == 0
+    rows = out.read_text().splitlines()
+    assert len(rows) == 2 and str(INSURANCE_QTABLE) in rows[1], rows
+    assert main(["score", "--baselines", "--sizes", "32", "--densities", "sparse", "--floods", "A",
+                 "--maps", "0", "--pairs", "2", "--out", str(out)]) == 0
+    assert [r.split(",")[5] for r in out.read_text().splitlines()[1:]] == ["a*", "a*-now"]

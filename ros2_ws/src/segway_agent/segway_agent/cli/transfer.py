@@ -37,7 +37,8 @@ from hazard_sim.sensors import HOME_LEVELS
 from ..policies import DEFAULT_MEMORY, AStarPolicy, Policy, deployed_policy, deploys_shield
 from ..qtable import load_learner, observation_meta, save_learner
 from ..training import table_scenario
-from ..transfer import FLOODS, TransferConfig, deployable, evaluate_maps, train_transfer
+from ..transfer import (FLOODS, INSURANCE_QTABLE, TransferConfig, deployable, evaluate_maps,
+                        train_transfer)
 from .options import add_learner_arguments, add_memory_argument, learner_config_of
 
 SIZES = (32, 64, 128, 256)
@@ -71,7 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
     scenario.add_arguments(t, groups=("sensors", "rewards"), defaults={
         n: getattr(d.scenario, n) for n in scenario.names("sensors") + scenario.names("rewards")})
     s = sub.add_parser("score", help="score Q-tables (and baselines) on generated maps")
-    s.add_argument("--qtable", type=Path, nargs="*", default=[])
+    s.add_argument("--qtable", type=Path, nargs="*", default=None,
+                   help="Q-table files to score (default: the shipped Insurance table, unless "
+                        "--baselines alone asks for the baselines only; --qtable with no file: "
+                        "none)")
     s.add_argument("--baselines", action="store_true", help="also A* and A*-now")
     s.add_argument("--split", choices=("validation", "test"), default="validation")
     s.add_argument("--style", choices=STYLES, default="blocks")
@@ -195,8 +199,11 @@ FIELDS = ["split", "style", "size", "density", "flood", "method", "table", "succ
 
 
 def _score(args) -> int:
+    qtables = args.qtable
+    if qtables is None:  # a bare `score` scores the shipped policy, not nothing
+        qtables = [] if args.baselines else [INSURANCE_QTABLE]
     tables = []
-    for p in args.qtable:
+    for p in qtables:
         lr, meta = load_learner(p)
         tables.append((str(p), lr, table_scenario(meta), meta))
     rows = []
