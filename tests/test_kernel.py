@@ -414,7 +414,7 @@ def test_the_back_off_keys_by_hand():
         near + bytes([6, 9, 244]), bytes([6, 9, 15, 0]))
 
 
-def test_the_observation_key_is_written_once():
+def test_the_observation_key_is_written_once(monkeypatch):
     """HazardWorld.key, sensors.observation_key (the ROS agent's) and the kernel build the key
     with hazard_sim.core.observation_key and the station's codes with core.station_codes: the
     kernel compiles those very functions, and the Python side calls them (counted here)."""
@@ -429,20 +429,15 @@ def test_the_observation_key_is_written_once():
             return f(*a)
         return g
 
-    mp = pytest.MonkeyPatch()
-    mp.setattr(core, "observation_key", counted("key", core.observation_key))
-    mp.setattr(core, "station_codes", counted("station", core.station_codes))
-    try:
-        w = HazardWorld(benchmark_map(16, "sparse", 0).map, FloodConfig("A"),
-                        SensorConfig(station=True))
-        w.reset(np.random.default_rng(0))
-        key = w.key()
-        assert calls == {"key": 1, "station": 1}
-        assert sensors.observation_key(w.proximity().tobytes(), w.sonar(),
-                                       w.station_vector()) == key
-        assert calls["key"] == 2
-    finally:
-        mp.undo()
+    monkeypatch.setattr(core, "observation_key", counted("key", core.observation_key))
+    monkeypatch.setattr(core, "station_codes", counted("station", core.station_codes))
+    w = HazardWorld(benchmark_map(16, "sparse", 0).map, FloodConfig("A"),
+                    SensorConfig(station=True))
+    w.reset(np.random.default_rng(0))
+    key = w.key()
+    assert calls == {"key": 1, "station": 1}
+    assert sensors.observation_key(w.proximity().tobytes(), w.sonar(), w.station_vector()) == key
+    assert calls["key"] == 2
 
 
 def test_the_key_layout_by_hand():

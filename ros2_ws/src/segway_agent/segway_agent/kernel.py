@@ -36,8 +36,9 @@ are saved in the same Q-table file format (:func:`.qtable.save_learner` with ``t
 Records and inlining: the per-step functions that take the :class:`CellWorlds` record
 (``_step``, ``_stamp_until``, ``_add_home``, ``_recall``) are inlined into the episode loops
 (``inline="always"``, numba's IR inliner). As calls, each one passed the record of some
-fifteen arrays, and the four calls together cost a fifth to a quarter of a training step: 128x128 A trained at 0.90M
-steps/s with them as calls and 1.18M with ``_step`` inlined (one pinned core, same episodes).
+fifteen arrays, and the four calls together cost a fifth to a quarter of a training step:
+128x128 A trained at 0.90M steps/s with them as calls and 1.18M with ``_step`` inlined (one
+pinned core, same episodes).
 
 Switch: ``HAZARD_KERNEL=0`` in the environment (or ``--no-kernel`` on ``train`` /
 ``evaluate`` / ``benchmark``) uses the reference loops (the learner's ``run_episode``, the
