@@ -471,7 +471,7 @@ def test_the_kernels_window_reading_equals_the_worlds_live_codes(flood, station)
     v = w.view()
     p = v.pad
     rng = np.random.default_rng(3)
-    buf = np.zeros(64, np.uint8)
+    buf = np.zeros((2, 64), np.uint8)  # key rows, as the kernel keeps them; row 1 written
     svec = np.zeros(9, np.uint8)
     wet = np.zeros(2, np.uint64)
     kk = v.regions
@@ -485,10 +485,10 @@ def test_the_kernels_window_reading_equals_the_worlds_live_codes(flood, station)
         while True:
             x, y = w.agent
             i = (y + p) * v.W + x + p
-            L = kernel._make_key(buf, svec, v.static, field, v.sonar, first, w.tick, i, x, y,
-                                 v.width, v.W, v.window, v.half, v.use_station, kk, v.forecast,
-                                 wet)
-            assert buf[:L].tobytes() == w.key(), (flood, w.tick)
+            L = kernel._make_key(buf, 1, svec, v.static, field, v.sonar, first, w.tick, i, x,
+                                 y, v.width, v.W, v.window, v.half, v.use_station, kk,
+                                 v.forecast, wet)
+            assert buf[1, :L].tobytes() == w.key(), (flood, w.tick)
             win = w.proximity() == 2
             rows = sum(1 << r for r in range(v.window) if win[r].any())
             cols = sum(1 << c for c in range(v.window) if win[:, c].any())
@@ -517,11 +517,12 @@ def test_an_edit_to_core_recompiles_the_kernel_that_inlines_it(tmp_path):
         shutil.copytree(pkg, src / pkg.name, ignore=shutil.ignore_patterns("__pycache__", "data"))
     code = ("import numpy as np\n"
             "from segway_agent import kernel\n"
-            "buf = np.zeros(16, np.uint8); st = np.zeros(9, np.uint8); w = np.zeros(2, np.uint64)\n"
-            "L = kernel._make_key(buf, np.zeros(1, np.uint8), st, np.full(9, 2**30, np.int32),"
+            "buf = np.zeros((1, 16), np.uint8); st = np.zeros(9, np.uint8)\n"
+            "w = np.zeros(2, np.uint64)\n"
+            "L = kernel._make_key(buf, 0, np.zeros(1, np.uint8), st, np.full(9, 2**30, np.int32),"
             " np.array([1, 2, 3, 4], np.uint8), np.zeros(1, np.int64), 0, 4, 0, 0, 1, 3, 3, 1,"
             " False, 0, 0, w)\n"
-            "print(buf[:L].tolist())\n")
+            "print(buf[0, :L].tolist())\n")
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
 
     def run():

@@ -189,7 +189,7 @@ def set_mt_state(rng, mt: np.ndarray) -> None:
     rng.setstate((3, tuple(int(v) for v in mt), None))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mt_twist(mt):
     """Refill the state as CPython's genrand_uint32 does (``_randommodule.c``), no modulo."""
     for kk in range(227):
@@ -202,7 +202,7 @@ def _mt_twist(mt):
     mt[623] = mt[396] ^ (y >> 1) ^ (0x9908B0DF if y & 1 else 0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mt_u32(mt):
     i = mt[624]
     if i >= 624:
@@ -217,7 +217,7 @@ def _mt_u32(mt):
     return y & 0xFFFFFFFF
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rand(mt):
     """Draw as CPython's ``random()``: ``(a * 2**26 + b) / 2**53`` from two 32-bit outputs."""
     a = _mt_u32(mt) >> 5
@@ -225,14 +225,15 @@ def _rand(mt):
     return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
-def _hash(level, words, nw):
-    """Of ``(level, key)``, the key as ``nw`` 64-bit words (zero-padded): a multiply-xor
-    per word and a final avalanche (splitmix64's), so the low bits the index uses mix all."""
+@njit(cache=True, inline="always")
+def _hash(level, words, row, nw):
+    """Of ``(level, key)``, the key as the ``nw`` 64-bit words ``words[row, :nw]`` (zero-padded):
+    a multiply-xor per word and a final avalanche (splitmix64's), so the low bits the index
+    uses mix all."""
     h = np.uint64(0x9E3779B97F4A7C15) ^ np.uint64(level)
     p = np.uint64(0xFF51AFD7ED558CCD)
     for j in range(nw):
-        h = (h ^ words[j]) * p
+        h = (h ^ words[row, j]) * p
         h ^= h >> np.uint64(29)
     h ^= h >> np.uint64(33)
     h *= np.uint64(0xC4CEB9FE1A85EC53)
@@ -240,10 +241,10 @@ def _hash(level, words, nw):
     return h
 
 
-@njit(cache=True)
-def _find(index, ekw, elen, elev, level, words, nw, length, hv):
-    """Entry id of ``(level, key)`` (``hv``: its :func:`_hash`), or ``-(slot + 2)`` for the
-    free slot it would take."""
+@njit(cache=True, inline="always")
+def _find(index, ekw, elen, elev, level, words, row, nw, length, hv):
+    """Entry id of ``(level, key)`` (the key: ``words[row, :nw]``; ``hv``: its :func:`_hash`),
+    or ``-(slot + 2)`` for the free slot it would take."""
     mask = index.shape[0] - 1
     s = np.int64(hv & np.uint64(mask))
     while True:
@@ -253,7 +254,7 @@ def _find(index, ekw, elen, elev, level, words, nw, length, hv):
         if elev[e] == level and elen[e] == length:
             same = True
             for j in range(nw):
-                if ekw[e, j] != words[j]:
+                if ekw[e, j] != words[row, j]:
                     same = False
                     break
             if same:
@@ -261,14 +262,14 @@ def _find(index, ekw, elen, elev, level, words, nw, length, hv):
         s = (s + 1) & mask
 
 
-@njit(cache=True)
-def _insert(index, ekw, elen, elev, counts, level, words, nw, length, found):
+@njit(cache=True, inline="always")
+def _insert(index, ekw, elen, elev, counts, level, words, row, nw, length, found):
     """Add the entry whose free slot :func:`_find` returned as ``found``; its id."""
     e = counts[0]
     counts[0] = e + 1
     index[-(found + 2)] = e
     for j in range(nw):
-        ekw[e, j] = words[j]
+        ekw[e, j] = words[row, j]
     elen[e] = length
     elev[e] = level
     return e
@@ -280,7 +281,7 @@ def _reindex(index, elen, elev, ekeys, n):
     index[:] = _EMPTY
     mask = index.shape[0] - 1
     for e in range(n):
-        s = np.int64(_hash(elev[e], ekw[e], (elen[e] + 7) // 8) & np.uint64(mask))
+        s = np.int64(_hash(elev[e], ekw, e, (elen[e] + 7) // 8) & np.uint64(mask))
         while index[s] != _EMPTY:
             s = (s + 1) & mask
         index[s] = e
@@ -513,13 +514,16 @@ class LearnerParams(NamedTuple):
     eps_floor: float
     nt: int               # estimators: 2 Double-Q, 1 Q
     kinds: np.ndarray     # int64: the back-off levels' kinds (LEVEL_NEAR / LEVEL_LAYOUT)
+    near: bool            # every level near / layout (:func:`near_only`)
 
 
 def learner_params(learner) -> LearnerParams:
     c = learner.config
+    kinds = level_kinds(c.backoff)
     return LearnerParams(float(c.alpha), float(c.gamma), float(c.q_init), bool(c.bounded),
                          c.update_rule == "random", float(c.epsilon.decay),
-                         float(c.epsilon.floor), int(learner.n_tables), level_kinds(c.backoff))
+                         float(c.epsilon.floor), int(learner.n_tables), kinds,
+                         near_only(kinds))
 
 
 def _tables(kt: "KernelTables") -> Tables:
@@ -727,10 +731,10 @@ _station_codes = njit(cache=True, inline="always")(core.station_codes)
 
 
 @njit(cache=True)
-def _make_key(buf, svec, static, field, sonar, first, tick, i, x, y, w, W, n, half,
+def _make_key(kb, row, svec, static, field, sonar, first, tick, i, x, y, w, W, n, half,
               use_station, kk, forecast, wet):
     """The observation key (``HazardWorld.key``: :func:`hazard_sim.core.observation_key`)
-    into ``buf``, but for the map prior (:func:`_add_home`); its length. The window is read
+    into row ``row`` of ``kb``, but for the map prior (:func:`_add_home`); its length. The window is read
     from the static codes and the arrival field (``HazardWorld`` keeps a live code array
     instead; the parity tests hold the two equal): a cell reads hazard (2) once its arrival
     tick has come (water only enters free cells, code 0, so the code is ``static | 2``; a
@@ -738,6 +742,7 @@ def _make_key(buf, svec, static, field, sonar, first, tick, i, x, y, w, W, n, ha
     ``wet[1]``: whether window row ``r`` / column ``c`` holds hazard (for the back-off keys'
     water directions). ``svec``: a work array for the station's region codes
     (:func:`hazard_sim.core.station_codes`)."""
+    buf = kb[row]
     r0 = i - half * W - half
     L = 0
     rows = np.uint64(0)
@@ -812,7 +817,7 @@ def _west_plan(src, n):
     return _west_target(n, dist, first, queue, tail)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _water_dirs(wet, c):
     """The water-directions byte of the ``near`` key from the window's wet rows / columns."""
     below = (np.uint64(1) << np.uint64(c)) - np.uint64(1)  # rows / columns 0 .. c-1
@@ -876,7 +881,7 @@ def _recall(cw, win, static, saf, zone, rc, rst, i, r0):
     return zone
 
 
-_level_key_of = njit(cache=True)(core.level_key)
+_level_key_of = njit(cache=True, inline="always")(core.level_key)
 
 
 @njit(cache=True)
@@ -897,34 +902,60 @@ def _level_key(kind, src, n, out, wet, hoff):
     return _level_key_of(kind, src, n, out, wd, ring, fa, prog, bins, hoff)
 
 
+# The per-step helpers below take the key buffers whole with a row (``kb[row]``: level
+# ``lv`` of buffer set ``p`` is row ``p * nl + lv``) and call no other compiled function
+# (their callees are inlined). A numba function that calls another keeps a reference-count
+# increment and decrement (an atomic instruction each) on every array argument and on
+# every view it makes, and those were about 40 % of a training step (perf, 128x128 E).
+
+
 @njit(cache=True)
-def _levels(kinds, kbuf, klen, n, wet):
-    """Fill the back-off keys (rows 1..) from the exact key in row 0 (the map prior, when the
-    key has one, is its last two bytes)."""
+def _levels(kinds, kb, klen, base, n, wet):
+    """Fill the back-off keys (rows ``base + 1 ..``) from the exact key in row ``base`` (the
+    map prior, when the key has one, is its last two bytes)."""
     for lv in range(1, kinds.shape[0] + 1):
-        klen[lv] = _level_key(kinds[lv - 1], kbuf[0], n, kbuf[lv], wet, klen[0] - 2)
+        klen[base + lv] = _level_key(kinds[lv - 1], kb[base], n, kb[base + lv], wet,
+                                     klen[base] - 2)
 
 
 @njit(cache=True)
-def _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh):
-    """Every level's entry id (or free slot) of the keys in ``kw64``; ``kh``: their hashes."""
-    for lv in range(nl):
-        nw = (klen[lv] + 7) // 8
-        kh[lv] = _hash(lv, kw64[lv], nw)
-        ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], nw, klen[lv], kh[lv])
+def _levels_near(kinds, kb, klen, base, n, wet):
+    """:func:`_levels` for keys whose levels are all ``near`` or ``layout`` (they read only the
+    window and the water directions)."""
+    wd = _water_dirs(wet, n // 2)
+    for lv in range(1, kinds.shape[0] + 1):
+        klen[base + lv] = _level_key_of(kinds[lv - 1], kb[base], n, kb[base + lv], wd, 0, 0,
+                                        0, 0, klen[base] - 2)
+
+
+def near_only(kinds) -> bool:
+    """Whether :func:`_levels_near` serves the back-off ``kinds``."""
+    return all(int(k) in (LEVEL_NEAR, LEVEL_LAYOUT) for k in kinds)
 
 
 @njit(cache=True)
-def _row_of(rows, present, x, ids, nl):
-    """Estimator ``x``'s row: the finest level whose entry is in ``x``'s table; -1 if none."""
+def _lookup_ids(index, ekw, elen, elev, kw64, klen, base, nl, ids, kh):
+    """Every level's entry id (or free slot) of the keys in rows ``base ..`` of ``kw64``;
+    ``kh``: their hashes (same rows)."""
     for lv in range(nl):
-        e = ids[lv]
+        row = base + lv
+        nw = (klen[row] + 7) // 8
+        kh[row] = _hash(lv, kw64, row, nw)
+        ids[row] = _find(index, ekw, elen, elev, lv, kw64, row, nw, klen[row], kh[row])
+
+
+@njit(cache=True, inline="always")
+def _row_of(rows, present, x, ids, base, nl):
+    """Estimator ``x``'s row: the finest level whose entry (``ids[base + lv]``) is in ``x``'s
+    table; -1 if none."""
+    for lv in range(nl):
+        e = ids[base + lv]
         if e >= 0 and present[x, e]:
             return e
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _value(rows, x, e, a, q_init):
     return q_init if e < 0 else rows[x, e, a]
 
@@ -955,11 +986,12 @@ def _argmax(q, nA, mt):
 
 
 @njit(cache=True)
-def _values(rows, present, nt, ids, nl, q_init, nA, q):
-    """The policy's values (Double-Q: ``QA + QB``) into ``q``."""
-    e0 = _row_of(rows, present, 0, ids, nl)
+def _values(rows, present, nt, ids, base, nl, q_init, nA, q):
+    """The policy's values (Double-Q: ``QA + QB``) into ``q``, for the entries
+    ``ids[base : base + nl]``."""
+    e0 = _row_of(rows, present, 0, ids, base, nl)
     if nt == 2:
-        e1 = _row_of(rows, present, 1, ids, nl)
+        e1 = _row_of(rows, present, 1, ids, base, nl)
         for a in range(nA):
             q[a] = _value(rows, 0, e0, a, q_init) + _value(rows, 1, e1, a, q_init)
     else:
@@ -1029,15 +1061,14 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
     map_of = ev.map_of
     nl = kinds.shape[0] + 1
     kw = ekeys.shape[1]
-    kbuf = np.zeros((nl, kw), np.uint8)
-    kbuf2 = np.zeros((nl, kw), np.uint8)
-    kw64, kw642, ekw = kbuf.view(np.uint64), kbuf2.view(np.uint64), ekeys.view(np.uint64)
-    klen = np.zeros(nl, np.int64)
-    klen2 = np.zeros(nl, np.int64)
-    ids = np.zeros(nl, np.int64)
-    ids2 = np.zeros(nl, np.int64)
-    kh = np.zeros(nl, np.uint64)
-    kh2 = np.zeros(nl, np.uint64)
+    # two sets of key rows, s's and s2's (set p: rows p * nl ..), swapped by index, not by
+    # rebinding arrays (each rebinding costs reference-count atomics)
+    kbuf = np.zeros((2 * nl, kw), np.uint8)
+    kw64, ekw = kbuf.view(np.uint64), ekeys.view(np.uint64)
+    klen = np.zeros(2 * nl, np.int64)
+    ids = np.zeros(2 * nl, np.int64)
+    kh = np.zeros(2 * nl, np.uint64)
+    near = lp.near
     q = np.zeros(nA, np.float64)
     first = np.zeros(max(kk, 1), np.int64)
     st = np.zeros(6, np.int64)
@@ -1081,18 +1112,23 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             rc[0][:] = 0
             rst[0] = 0
             rst[1] = 0
-        klen[0] = _make_key(kbuf[0], svec, sta, field, son, first, 0, st[0], x, y, w, W,
-                            n, half, use_station, kk, forecast, wet)
+        b0 = 0  # s's key rows; s2's: b1
+        b1 = nl
+        klen[b0] = _make_key(kbuf, b0, svec, sta, field, son, first, 0, st[0], x, y, w, W,
+                             n, half, use_station, kk, forecast, wet)
         if cw.home:
-            klen[0] = _add_home(cw, kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0])
-        _levels(kinds, kbuf, klen, n, wet)
-        _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
+            klen[b0] = _add_home(cw, kbuf[b0], klen[b0], sta, saf, zon, rc, rst, st[0])
+        if near:
+            _levels_near(kinds, kbuf, klen, b0, n, wet)
+        else:
+            _levels(kinds, kbuf, klen, b0, n, wet)
+        _lookup_ids(index, ekw, elen, elev, kw64, klen, b0, nl, ids, kh)
         while True:
             # act: epsilon-greedy on QA + QB (or Q), ties at random
             if _rand(mt) < eps:
                 a = int(_rand(mt) * nA)
             else:
-                _values(rows, present, nt, ids, nl, q_init, nA, q)
+                _values(rows, present, nt, ids, b0, nl, q_init, nA, q)
                 a = _argmax(q, nA, mt)
             # progress_prior reads the distances the map prior read at s (core.reward)
             if cw.recall and rst[2]:
@@ -1104,12 +1140,15 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             status = st[4]
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
-            klen2[0] = _make_key(kbuf2[0], svec, sta, field, son, first, st[3], st[0],
+            klen[b1] = _make_key(kbuf, b1, svec, sta, field, son, first, st[3], st[0],
                                  st[1], st[2], w, W, n, half, use_station, kk, forecast, wet)
             if cw.home:
-                klen2[0] = _add_home(cw, kbuf2[0], klen2[0], sta, saf, zon, rc, rst, st[0])
-            _levels(kinds, kbuf2, klen2, n, wet)
-            _lookup_ids(index, ekw, elen, elev, kw642, klen2, nl, ids2, kh2)
+                klen[b1] = _add_home(cw, kbuf[b1], klen[b1], sta, saf, zon, rc, rst, st[0])
+            if near:
+                _levels_near(kinds, kbuf, klen, b1, n, wet)
+            else:
+                _levels(kinds, kbuf, klen, b1, n, wet)
+            _lookup_ids(index, ekw, elen, elev, kw64, klen, b1, nl, ids, kh)
             # update
             if nt == 2:
                 if coin:
@@ -1122,14 +1161,14 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             if term:
                 target = r
             elif nt == 2:
-                eu = _row_of(rows, present, t, ids2, nl)
+                eu = _row_of(rows, present, t, ids, b1, nl)
                 for b in range(nA):
                     q[b] = _value(rows, t, eu, b, q_init)
                 bb = _argmax(q, nA, mt)
-                eo = _row_of(rows, present, 1 - t, ids2, nl)
+                eo = _row_of(rows, present, 1 - t, ids, b1, nl)
                 target = r + gamma * _value(rows, 1 - t, eo, bb, q_init)
             else:
-                eu = _row_of(rows, present, 0, ids2, nl)
+                eu = _row_of(rows, present, 0, ids, b1, nl)
                 mx = _value(rows, 0, eu, 0, q_init)
                 for b in range(1, nA):
                     v = _value(rows, 0, eu, b, q_init)
@@ -1139,20 +1178,22 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             # rows of estimator t at s, coarsest first: a new row copies its parent's
             parent = -1
             for lv in range(nl - 1, -1, -1):
-                e = ids[lv]
+                row = b0 + lv
+                e = ids[row]
                 if e < 0:
-                    nw = (klen[lv] + 7) // 8
-                    e = _find(index, ekw, elen, elev, lv, kw64[lv], nw, klen[lv], kh[lv])
+                    nw = (klen[row] + 7) // 8
+                    e = _find(index, ekw, elen, elev, lv, kw64, row, nw, klen[row], kh[row])
                     if e < 0:
-                        e = _insert(index, ekw, elen, elev, counts, lv, kw64[lv], nw, klen[lv], e)
-                    ids[lv] = e
+                        e = _insert(index, ekw, elen, elev, counts, lv, kw64, row, nw, klen[row],
+                                    e)
+                    ids[row] = e
                 if not present[t, e]:
                     present[t, e] = True
                     for b in range(nA):
                         rows[t, e, b] = q_init if parent < 0 else rows[t, parent, b]
                 parent = e
             for lv in range(nl):
-                e = ids[lv]
+                e = ids[b0 + lv]
                 qsa = rows[t, e, a]
                 d = alpha * (target - qsa)
                 if bounded:
@@ -1161,17 +1202,14 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             updates += 1
             if term or trunc:
                 break
-            # s2 becomes s: swap the buffers; re-find the levels s2 did not have (the update
+            # s2 becomes s: swap the row sets; re-find the levels s2 did not have (the update
             # may just have added them)
-            kbuf, kbuf2 = kbuf2, kbuf
-            kw64, kw642 = kw642, kw64
-            klen, klen2 = klen2, klen
-            ids, ids2 = ids2, ids
-            kh, kh2 = kh2, kh
+            b0, b1 = b1, b0
             for lv in range(nl):
-                if ids[lv] < 0:
-                    ids[lv] = _find(index, ekw, elen, elev, lv, kw64[lv], (klen[lv] + 7) // 8,
-                                    klen[lv], kh[lv])
+                row = b0 + lv
+                if ids[row] < 0:
+                    ids[row] = _find(index, ekw, elen, elev, lv, kw64, row, (klen[row] + 7) // 8,
+                                     klen[row], kh[row])
         if stamp:
             _unstamp(cw, sp, ecells, field, ev.fields[m if draw else ev.field_of[ep]])
         out_status[ep] = st[4]
@@ -1199,6 +1237,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
     kinds, nt, q_init = lp.kinds, lp.nt, lp.q_init
     map_of = ev.map_of
     nl = kinds.shape[0] + 1
+    near = lp.near
     kw = ekeys.shape[1]
     kbuf = np.zeros((nl, kw), np.uint8)
     kw64, ekw = kbuf.view(np.uint64), ekeys.view(np.uint64)
@@ -1237,13 +1276,16 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
         held = 0   # items in the memory ring
         head = 0   # oldest item
         while st[4] == RUNNING:
-            klen[0] = _make_key(kbuf[0], svec, sta, field, son, first, st[3], st[0],
+            klen[0] = _make_key(kbuf, 0, svec, sta, field, son, first, st[3], st[0],
                                 st[1], st[2], w, W, n, half, use_station, kk, forecast, wet)
             if cw.home:
                 klen[0] = _add_home(cw, kbuf[0], klen[0], sta, saf, zon, rc, rst, st[0])
-            _levels(kinds, kbuf, klen, n, wet)
-            _lookup_ids(index, ekw, elen, elev, kw64, klen, nl, ids, kh)
-            _values(rows, present, nt, ids, nl, q_init, nA, q)
+            if near:
+                _levels_near(kinds, kbuf, klen, 0, n, wet)
+            else:
+                _levels(kinds, kbuf, klen, 0, n, wet)
+            _lookup_ids(index, ekw, elen, elev, kw64, klen, 0, nl, ids, kh)
+            _values(rows, present, nt, ids, 0, nl, q_init, nA, q)
             if shield:
                 ok = _open_moves(kbuf[0], n)
                 if ok != 0:
