@@ -384,6 +384,25 @@ def test_every_back_off_key_is_the_same_in_python_and_on_the_kernel(backoff):
                 L = kernel._level_key(kind, src, n, out, wet, len(key) - 2)
                 got.append(out[:L].tobytes())
             assert tuple(got) == levels(key), (n, key)
+            # as the episode loops call them: the key rows of set 1 (rows nl .. 2nl-1) of a
+            # two-set buffer, by _levels or, for near / layout back-offs, _levels_near
+            nl = len(kinds) + 1
+            kb = np.zeros((2 * nl, n * n + 16), np.uint8)
+            klen = np.zeros(2 * nl, np.int64)
+            kb[nl, :len(key)] = src
+            klen[nl] = len(key)
+            fill = kernel._levels_near if kernel.near_only(kinds) else kernel._levels
+            fill(kinds, kb, klen, nl, n, wet)
+            rows_got = tuple(kb[nl + lv, :klen[nl + lv]].tobytes() for lv in range(1, nl))
+            assert rows_got == levels(key), (n, key, fill)
+            assert not kb[:nl].any() and not klen[:nl].any()  # set 0 untouched
+
+
+def test_near_only_picks_the_levels_that_read_only_the_window():
+    assert kernel.near_only(kernel.level_kinds("near"))
+    assert kernel.near_only(kernel.level_kinds("layout+near"))
+    assert not kernel.near_only(kernel.level_kinds("route+near"))
+    assert not kernel.near_only(kernel.level_kinds("home+near"))
 
 
 def test_the_back_off_keys_by_hand():
