@@ -1135,8 +1135,16 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
                 r = _step(cw, sta, allo, saf, field, zon, rc[1], st, a)
             else:
                 r = _step(cw, sta, allo, saf, field, zon, zon, st, a)
-            if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
-                _stamp_until(cw, st[3] + 1 + look, sp, ecounts, ecells, field, first)
+            if stamp:
+                # pass the ticks that bore no ping here: _stamp_until only advances its
+                # cursor over them, and a call binds cw's arrays (reference-count atomics)
+                lim = st[3] + 1 + look
+                k = sp[0]
+                while k < sp[1] and ecounts[k] == 0 and onset + 1 + k - sp[4] <= lim:
+                    k += 1
+                sp[0] = k
+                if k < sp[1] and onset + 1 + k - sp[4] <= lim:
+                    _stamp_until(cw, lim, sp, ecounts, ecells, field, first)
             status = st[4]
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
@@ -1345,8 +1353,14 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
                 mem_len[slot] = L
                 mem_act[slot] = a
             _step(cw, sta, allo, saf, field, zon, zon, st, a)
-            if stamp and sp[0] < sp[1] and onset + 1 + sp[0] - sp[4] <= st[3] + 1 + look:
-                _stamp_until(cw, st[3] + 1 + look, sp, ev.counts, ev.cells, field, first)
+            if stamp:  # as in _train_episodes: the ticks without a ping are passed here
+                lim = st[3] + 1 + look
+                k = sp[0]
+                while k < sp[1] and ev.counts[k] == 0 and onset + 1 + k - sp[4] <= lim:
+                    k += 1
+                sp[0] = k
+                if k < sp[1] and onset + 1 + k - sp[4] <= lim:
+                    _stamp_until(cw, lim, sp, ev.counts, ev.cells, field, first)
         if stamp:
             _unstamp(cw, sp, ev.cells, field, ev.fields[ev.field_of[ep]])
         out_status[ep] = st[4]
