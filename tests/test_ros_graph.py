@@ -336,9 +336,9 @@ def test_two_graphs_side_by_side_under_namespaces(ctx):
         ex.shutdown()
         for p in procs:
             p.send_signal(signal.SIGINT)
-        for p in procs:
-            p.communicate(timeout=15)
-    assert all(p.returncode == 0 for p in procs), [p.stderr for p in procs]
+        errs = [p.communicate(timeout=15)[1] for p in procs]
+    assert all(p.returncode == 0 for p in procs), [
+        (p.args[0], p.returncode, e[-2000:]) for p, e in zip(procs, errs) if p.returncode != 0]
 
 
 def test_main_job_runs_as_installed(tmp_path):
