@@ -270,6 +270,29 @@ def test_a_node_whose_clean_up_hangs_still_exits_0_soon_after_ctrl_c():
     assert "destroy_node" in err  # the stack of the thread that hung
 
 
+HANGING_WITH_THE_GIL = HANGING_NODE.replace(
+    "time.sleep(600)", "__import__('ctypes').PyDLL(None).sleep(600)  # libc sleep, GIL held")
+
+
+def test_a_clean_up_that_hangs_holding_the_gil_still_exits_0():
+    """Seen in CI: rclpy's destroy_node blocked inside the DDS tear-down while holding the GIL,
+    so the Python watchdog thread never ran and faulthandler's exited with 1 after 10 s. A
+    native timer now exits with 0: faulthandler prints the stacks, the timer ends it."""
+    p = subprocess.Popen([sys.executable, "-c", HANGING_WITH_THE_GIL], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "spinning", p.stderr.read()
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err[-1500:]
+    assert time.monotonic() - t0 < 10
+    assert "Timeout" in err and "destroy_node" in err, err[-1500:]  # where it stood
+
+
 # --- 4: a node of the graph restarting ------------------------------------------------------
 
 def test_world_restarted_under_a_running_agent(ctx):

@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import faulthandler
 import os
 import re
@@ -39,12 +40,52 @@ from rclpy.utilities import remove_ros_args
 CLEANUP_LIMIT = 5.0  # [s] a stopping node's clean-up may take before the process exits anyway
 
 
+def _arm_native_exit(seconds: float, code: int) -> bool:
+    """Arm a POSIX timer whose expiry calls libc's ``_exit(code)`` on a thread of its own,
+    outside Python (``timer_create`` with ``SIGEV_THREAD``, Linux / glibc): it fires even while
+    the main thread holds the GIL in a C call that never returns. False where it cannot be
+    armed."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if not hasattr(libc, "timer_create"):  # glibc < 2.34: in librt
+            libc = ctypes.CDLL("librt.so.1", use_errno=True)
+
+        class Sigevent(ctypes.Structure):  # glibc's struct sigevent, 64 bytes
+            _fields_ = [("value", ctypes.c_void_p), ("signo", ctypes.c_int),
+                        ("notify", ctypes.c_int), ("function", ctypes.c_void_p),
+                        ("attributes", ctypes.c_void_p), ("pad", ctypes.c_byte * 32)]
+
+        class Timespec(ctypes.Structure):
+            _fields_ = [("sec", ctypes.c_long), ("nsec", ctypes.c_long)]
+
+        class Itimerspec(ctypes.Structure):
+            _fields_ = [("interval", Timespec), ("value", Timespec)]
+
+        exit_fn = ctypes.cast(ctypes.CDLL(None)._exit, ctypes.c_void_p).value
+        # SIGEV_THREAD (2): the timer calls function(value) on a new thread; value -> _exit's int
+        event = Sigevent(value=code, notify=2, function=exit_fn)
+        timer = ctypes.c_void_p()
+        if libc.timer_create(1, ctypes.byref(event), ctypes.byref(timer)) != 0:  # MONOTONIC
+            return False
+        whole = int(seconds)
+        spec = Itimerspec(value=Timespec(whole, int((seconds - whole) * 1e9)))
+        return libc.timer_settime(timer, 0, ctypes.byref(spec), None) == 0
+    except (OSError, AttributeError, ValueError, TypeError):
+        return False
+
+
 def exit_after(seconds: float, code: int) -> None:
     """Bound what is left of the process: after ``seconds`` print a warning and every thread's
-    stack to stderr and ``os._exit(code)``. A daemon thread does it; should the main thread
-    hold the GIL in a call that never returns, faulthandler's own watchdog (no GIL needed)
-    exits with 1 after twice the time."""
-    faulthandler.dump_traceback_later(2 * seconds, exit=True)
+    stack to stderr and ``os._exit(code)``. A daemon thread does it. Should the main thread
+    hold the GIL in a call that never returns (a DDS participant's tear-down inside rclpy's
+    ``destroy_node`` did, in CI), that thread never runs: then faulthandler (which needs no
+    GIL) prints every stack half a second later and a native timer (:func:`_arm_native_exit`)
+    exits with ``code`` half a second after that. Where no native timer can be armed,
+    faulthandler exits with 1 after twice the time."""
+    if _arm_native_exit(seconds + 1.0, code):
+        faulthandler.dump_traceback_later(seconds + 0.5, exit=False)
+    else:  # pragma: no cover - Linux with glibc arms the timer
+        faulthandler.dump_traceback_later(2 * seconds, exit=True)
 
     def watchdog() -> None:
         time.sleep(seconds)
