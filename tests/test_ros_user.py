@@ -250,22 +250,29 @@ sys.exit(runner.spin_node(Hangs, "hangs"))
 """
 
 
-def test_a_node_whose_clean_up_hangs_still_exits_0_soon_after_ctrl_c():
-    """Seen once in CI: a world node still running 15 s after SIGINT (six nodes stopping at
-    once, loaded machine). The process now exits ``CLEANUP_LIMIT`` after the signal anyway,
-    with exit code 0 and where it stood (before: it waited for the tear-down forever)."""
-    p = subprocess.Popen([sys.executable, "-c", HANGING_NODE], stdout=subprocess.PIPE,
+def _ctrl_c_a_spinning_node(code: str):
+    """Run ``code`` (a node that prints "spinning"), SIGINT it once it spins; its exit code,
+    stderr and the seconds from the signal to its exit."""
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     try:
         assert p.stdout.readline().strip() == "spinning", p.stderr.read()
         t0 = time.monotonic()
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=30)
+        return p.returncode, err, time.monotonic() - t0
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 0, err[-1500:]
-    assert time.monotonic() - t0 < 10
+
+
+def test_a_node_whose_clean_up_hangs_still_exits_0_soon_after_ctrl_c():
+    """Seen once in CI: a world node still running 15 s after SIGINT (six nodes stopping at
+    once, loaded machine). The process now exits ``CLEANUP_LIMIT`` after the signal anyway,
+    with exit code 0 and where it stood (before: it waited for the tear-down forever)."""
+    code, err, took = _ctrl_c_a_spinning_node(HANGING_NODE)
+    assert code == 0, err[-1500:]
+    assert took < 10
     assert "clean-up did not finish in 1 s; exiting anyway" in err
     assert "destroy_node" in err  # the stack of the thread that hung
 
@@ -278,18 +285,9 @@ def test_a_clean_up_that_hangs_holding_the_gil_still_exits_0():
     """Seen in CI: rclpy's destroy_node blocked inside the DDS tear-down while holding the GIL,
     so the Python watchdog thread never ran and faulthandler's exited with 1 after 10 s. A
     native timer now exits with 0: faulthandler prints the stacks, the timer ends it."""
-    p = subprocess.Popen([sys.executable, "-c", HANGING_WITH_THE_GIL], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    try:
-        assert p.stdout.readline().strip() == "spinning", p.stderr.read()
-        t0 = time.monotonic()
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=30)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 0, err[-1500:]
-    assert time.monotonic() - t0 < 10
+    code, err, took = _ctrl_c_a_spinning_node(HANGING_WITH_THE_GIL)
+    assert code == 0, err[-1500:]
+    assert took < 10
     assert "Timeout" in err and "destroy_node" in err, err[-1500:]  # where it stood
 
 
