@@ -645,6 +645,20 @@ def level_kinds(backoff: str) -> np.ndarray:
 
 
 # --- the episode ------------------------------------------------------------------------------
+@njit(cache=True)
+def _ping_due(sp, counts, onset, limit):
+    """Move the stamping cursor ``sp`` (as in :func:`_stamp_until`) past the ticks born at
+    ``<= limit`` that bore no ping; whether a ping born at ``<= limit`` is left to stamp. The
+    episode loops call this every tick and :func:`_stamp_until` only when it says so: entering
+    that (inlined, it binds the ``CellWorlds`` record's arrays) every tick cost 16
+    reference-count calls a step on flood E. A leaf: it calls nothing compiled."""
+    k = sp[0]
+    while k < sp[1] and counts[k] == 0 and onset + 1 + k - sp[4] <= limit:
+        k += 1
+    sp[0] = k
+    return k < sp[1] and onset + 1 + k - sp[4] <= limit
+
+
 @njit(cache=True, inline="always")
 def _stamp_until(cw, limit, sp, counts, cells, field, first):
     """Stamp flood E's pings born at ticks <= ``limit`` that are not stamped yet (``sp`` =
@@ -903,10 +917,11 @@ def _level_key(kind, src, n, out, wet, hoff):
 
 
 # The per-step helpers below take the key buffers whole with a row (``kb[row]``: level
-# ``lv`` of buffer set ``p`` is row ``p * nl + lv``) and call no other compiled function
-# (their callees are inlined). A numba function that calls another keeps a reference-count
-# increment and decrement (an atomic instruction each) on every array argument and on
-# every view it makes, and those were about 40 % of a training step (perf, 128x128 E).
+# ``lv`` of buffer set ``p`` is row ``p * nl + lv``) and, but for ``_levels`` (the back-offs
+# other than near / layout), call no other compiled function (their callees are inlined).
+# A numba function that calls another keeps a reference-count increment and decrement (an
+# atomic instruction each) on every array argument and on every view it makes, and those
+# were about 40 % of a training step (perf, 128x128 E).
 
 
 @njit(cache=True)
@@ -1135,16 +1150,8 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
                 r = _step(cw, sta, allo, saf, field, zon, rc[1], st, a)
             else:
                 r = _step(cw, sta, allo, saf, field, zon, zon, st, a)
-            if stamp:
-                # pass the ticks that bore no ping here: _stamp_until only advances its
-                # cursor over them, and a call binds cw's arrays (reference-count atomics)
-                lim = st[3] + 1 + look
-                k = sp[0]
-                while k < sp[1] and ecounts[k] == 0 and onset + 1 + k - sp[4] <= lim:
-                    k += 1
-                sp[0] = k
-                if k < sp[1] and onset + 1 + k - sp[4] <= lim:
-                    _stamp_until(cw, lim, sp, ecounts, ecells, field, first)
+            if stamp and _ping_due(sp, ecounts, onset, st[3] + 1 + look):
+                _stamp_until(cw, st[3] + 1 + look, sp, ecounts, ecells, field, first)
             status = st[4]
             term = status == SUCCEEDED or status == FAILED
             trunc = status == TIMED_OUT
@@ -1353,14 +1360,8 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
                 mem_len[slot] = L
                 mem_act[slot] = a
             _step(cw, sta, allo, saf, field, zon, zon, st, a)
-            if stamp:  # as in _train_episodes: the ticks without a ping are passed here
-                lim = st[3] + 1 + look
-                k = sp[0]
-                while k < sp[1] and ev.counts[k] == 0 and onset + 1 + k - sp[4] <= lim:
-                    k += 1
-                sp[0] = k
-                if k < sp[1] and onset + 1 + k - sp[4] <= lim:
-                    _stamp_until(cw, lim, sp, ev.counts, ev.cells, field, first)
+            if stamp and _ping_due(sp, ev.counts, onset, st[3] + 1 + look):
+                _stamp_until(cw, st[3] + 1 + look, sp, ev.counts, ev.cells, field, first)
         if stamp:
             _unstamp(cw, sp, ev.cells, field, ev.fields[ev.field_of[ep]])
         out_status[ep] = st[4]
