@@ -46,9 +46,8 @@ def _arm_native_exit(seconds: float, code: int) -> bool:
     the main thread holds the GIL in a C call that never returns. False where it cannot be
     armed."""
     try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        if not hasattr(libc, "timer_create"):  # glibc < 2.34: in librt
-            libc = ctypes.CDLL("librt.so.1", use_errno=True)
+        proc = ctypes.CDLL(None, use_errno=True)  # the process's own symbols: libc's
+        timers = proc if hasattr(proc, "timer_create") else ctypes.CDLL("librt.so.1")  # < 2.34
 
         class Sigevent(ctypes.Structure):  # glibc's struct sigevent, 64 bytes
             _fields_ = [("value", ctypes.c_void_p), ("signo", ctypes.c_int),
@@ -61,15 +60,15 @@ def _arm_native_exit(seconds: float, code: int) -> bool:
         class Itimerspec(ctypes.Structure):
             _fields_ = [("interval", Timespec), ("value", Timespec)]
 
-        exit_fn = ctypes.cast(ctypes.CDLL(None)._exit, ctypes.c_void_p).value
+        exit_fn = ctypes.cast(proc._exit, ctypes.c_void_p).value
         # SIGEV_THREAD (2): the timer calls function(value) on a new thread; value -> _exit's int
         event = Sigevent(value=code, notify=2, function=exit_fn)
         timer = ctypes.c_void_p()
-        if libc.timer_create(1, ctypes.byref(event), ctypes.byref(timer)) != 0:  # MONOTONIC
+        if timers.timer_create(1, ctypes.byref(event), ctypes.byref(timer)) != 0:  # MONOTONIC
             return False
         whole = int(seconds)
         spec = Itimerspec(value=Timespec(whole, int((seconds - whole) * 1e9)))
-        return libc.timer_settime(timer, 0, ctypes.byref(spec), None) == 0
+        return timers.timer_settime(timer, 0, ctypes.byref(spec), None) == 0
     except (OSError, AttributeError, ValueError, TypeError):
         return False
 
