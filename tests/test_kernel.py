@@ -557,3 +557,13 @@ def test_an_edit_to_core_recompiles_the_kernel_that_inlines_it(tmp_path):
     assert old in text
     f.write_text(text.replace(old, "        buf[nn + d] = sonar[s + d] + 10\n"))
     assert run() == "[0, 0, 0, 0, 0, 0, 0, 0, 0, 11, 12, 13, 14]"
+
+
+def test_the_per_step_helpers_run_without_reference_counting():
+    """The helpers every training step calls are compiled without numba's runtime, so passing
+    them arrays costs no atomic reference counting (docs/speed.md: 27 calls a step before, 1
+    after); the parity tests above hold their results equal."""
+    for fn in (kernel._make_key, kernel._levels_near, kernel._lookup_ids, kernel._values,
+               kernel._argmax, kernel._ping_due):
+        assert fn.targetoptions.get("_nrt") is False, fn.__name__
+    assert kernel._train_episodes.targetoptions.get("_nrt", True), "the episode loop allocates"

@@ -84,6 +84,11 @@ def njit(*args, **kwargs):
     return (lambda f: f) if not args or not callable(args[0]) else args[0]
 
 
+# A per-step helper that allocates no array and keeps none past its return: compiled without
+# numba's runtime (NRT), so passing it arrays and slicing them costs no reference counting
+# (numba's own option, as in its issue #2350's benchmark). An allocation inside one would be a
+# compile error, not a leak.
+LEAF = {"cache": True, "_nrt": False}
 _EMPTY = -1
 # what a back-off level's key is (hazard_sim.core.level_key)
 LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = (
@@ -645,7 +650,7 @@ def level_kinds(backoff: str) -> np.ndarray:
 
 
 # --- the episode ------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(**LEAF)
 def _ping_due(sp, counts, onset, limit):
     """Move the stamping cursor ``sp`` (as in :func:`_stamp_until`) past the ticks born at
     ``<= limit`` that bore no ping; whether a ping born at ``<= limit`` is left to stamp. The
@@ -744,7 +749,7 @@ _observation_key = njit(cache=True, inline="always")(core.observation_key)
 _station_codes = njit(cache=True, inline="always")(core.station_codes)
 
 
-@njit(cache=True)
+@njit(**LEAF)
 def _make_key(kb, row, svec, static, field, sonar, first, tick, i, x, y, w, W, n, half,
               use_station, kk, forecast, wet):
     """The observation key (``HazardWorld.key``: :func:`hazard_sim.core.observation_key`)
@@ -919,9 +924,12 @@ def _level_key(kind, src, n, out, wet, hoff):
 # The per-step helpers below take the key buffers whole with a row (``kb[row]``: level
 # ``lv`` of buffer set ``p`` is row ``p * nl + lv``) and, but for ``_levels`` (the back-offs
 # other than near / layout), call no other compiled function (their callees are inlined).
-# A numba function that calls another keeps a reference-count increment and decrement (an
-# atomic instruction each) on every array argument and on every view it makes, and those
-# were about 40 % of a training step (perf, 128x128 E).
+# A numba function increments and decrements (an atomic instruction and a call each) the
+# reference count of every array argument it is passed and of every view it makes. These
+# leaves, and _make_key and _ping_due, allocate nothing and keep no array beyond the call, so
+# they are compiled without numba's runtime (``_nrt=False``, see LEAF): their reference-count
+# operations are no-ops. A gdb count on 128x128 E: 27.4 of those calls per training step
+# before, 1.1 after (the rest are _train_episodes' own, once per episode).
 
 
 @njit(cache=True)
@@ -933,7 +941,7 @@ def _levels(kinds, kb, klen, base, n, wet):
                                      klen[base] - 2)
 
 
-@njit(cache=True)
+@njit(**LEAF)
 def _levels_near(kinds, kb, klen, base, n, wet):
     """:func:`_levels` for keys whose levels are all ``near`` or ``layout`` (they read only the
     window and the water directions)."""
@@ -948,7 +956,7 @@ def near_only(kinds) -> bool:
     return all(int(k) in (LEVEL_NEAR, LEVEL_LAYOUT) for k in kinds)
 
 
-@njit(cache=True)
+@njit(**LEAF)
 def _lookup_ids(index, ekw, elen, elev, kw64, klen, base, nl, ids, kh):
     """Every level's entry id (or free slot) of the keys in rows ``base ..`` of ``kw64``;
     ``kh``: their hashes (same rows)."""
@@ -975,7 +983,7 @@ def _value(rows, x, e, a, q_init):
     return q_init if e < 0 else rows[x, e, a]
 
 
-@njit(cache=True)
+@njit(**LEAF)
 def _argmax(q, nA, mt):
     """Index of the largest ``q[:nA]``, ties at random (``best[int(random() * len(best))]``)."""
     m = q[0]
@@ -1000,7 +1008,7 @@ def _argmax(q, nA, mt):
     return first  # pragma: no cover
 
 
-@njit(cache=True)
+@njit(**LEAF)
 def _values(rows, present, nt, ids, base, nl, q_init, nA, q):
     """The policy's values (Double-Q: ``QA + QB``) into ``q``, for the entries
     ``ids[base : base + nl]``."""
