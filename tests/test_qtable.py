@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from segway_agent.learners import DoubleQLearner, LearnerConfig, QLearner
-from segway_agent.qtable import QTableError, load_learner, read_meta, save_learner
+from segway_agent.qtable import QTableError, load_learner, npz_bytes, read_meta, save_learner
 
 OBS = {"encoding": "hazard_sim.key/v1", "window": 8, "regions": 2}
 
@@ -249,3 +249,23 @@ def test_kernel_tables_members_compiled_and_numpy_agree(monkeypatch, backoff):
             assert fast[k].dtype == other[k].dtype and fast[k].shape == other[k].shape, k
             assert np.array_equal(fast[k], other[k]), k
     assert ("keys" in fast) == (backoff == "none")
+
+
+def test_the_archive_writer_deflates_fast_stores_on_request_and_never_pickles():
+    arrays = {"a": np.arange(5000, dtype=np.float64) % 7, "b": np.zeros((3, 4), np.uint8)}
+    for compress, kind in ((True, zipfile.ZIP_DEFLATED), (False, zipfile.ZIP_STORED)):
+        raw = npz_bytes(arrays, compress)
+        with zipfile.ZipFile(io.BytesIO(raw)) as zf:
+            assert {i.filename: i.compress_type for i in zf.infolist()} == \
+                {"a.npy": kind, "b.npy": kind}
+        with np.load(io.BytesIO(raw), allow_pickle=False) as got:
+            assert set(got.files) == {"a", "b"}
+            assert all(np.array_equal(got[k], v) and got[k].dtype == v.dtype
+                       for k, v in arrays.items())
+    # zlib's fastest level, not savez_compressed's default (6): a smaller file would mean 6
+    deflated = zipfile.ZipFile(io.BytesIO(npz_bytes(arrays))).getinfo("a.npy").compress_size
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    assert deflated > zipfile.ZipFile(buf).getinfo("a.npy").compress_size
+    with pytest.raises(ValueError, match="pickle"):
+        npz_bytes({"o": np.array([{"x": 1}], dtype=object)})

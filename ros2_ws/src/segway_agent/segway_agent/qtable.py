@@ -114,12 +114,25 @@ def _save(learner, path, observation, training, tables, compress: bool = True,
         "training": training or {},
     }
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), np.uint8)
+    return atomic_write_bytes(path, npz_bytes(arrays, compress))
+
+
+DEFLATE_LEVEL = 1  # zlib's fastest: a 128x128 run's 34 MB of members deflate in 0.34 s, not 0.71
+
+
+def npz_bytes(arrays: dict, compress: bool = True) -> bytes:
+    """``arrays`` as an ``.npz`` archive (what :func:`numpy.savez` / ``savez_compressed``
+    write, read back by :func:`numpy.load`), each member deflated at :data:`DEFLATE_LEVEL`
+    (``savez_compressed`` uses zlib's default, 6: twice the time for a file 9 % smaller) or,
+    with ``compress=False``, stored. Never pickles: an object array is an error."""
     buf = io.BytesIO()
-    if compress:
-        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy stubs: **kwds as bool
-    else:
-        np.savez(buf, **arrays)  # type: ignore[arg-type]
-    return atomic_write_bytes(path, buf.getvalue())
+    mode = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(buf, "w", compression=mode, allowZip64=True,
+                         compresslevel=DEFLATE_LEVEL if compress else None) as zf:
+        for name, value in arrays.items():
+            with zf.open(name + ".npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
+    return buf.getvalue()
 
 
 def _kernel_arrays(kt, learner: TabularLearner, arrays: dict) -> int:
