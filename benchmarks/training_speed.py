@@ -22,10 +22,14 @@ evaluation; not pinned to one core: its archives compress on a second thread whi
 evaluates) for 200 and for ``--cli-iterations`` iterations; its *marginal* rate (the extra
 steps over the extra wall time) cancels the fixed costs (start-up, compile-cache load, the
 evaluation) and is compared with ``train()`` in-process, without an output folder, over the
-same iterations (whole run and marginal), and with MiniGrid's bare step at that size.
+same iterations (whole run and marginal), and with MiniGrid's bare step at that size. The four
+runs and MiniGrid are measured in each of ``--cli-repeats`` interleaved rounds (so that a burst of
+the host's load hits them alike); each round's figures are printed, then two summaries: the best
+of the rounds (each run's fastest wall, MiniGrid's fastest rate: the strictest ratio) and the
+median of the rounds.
 
     .venv/bin/python benchmarks/training_speed.py [--iterations 100] [--full-profile]
-    .venv/bin/python benchmarks/training_speed.py --cli 128 E [--cli-repeats 3]
+    .venv/bin/python benchmarks/training_speed.py --cli 128 E [--cli-repeats 5]
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import os
 import platform
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -87,57 +92,76 @@ def cli_run(size: int, flood: str, iterations: int) -> tuple[float, int]:
 
 
 def cli_benchmark(size: int, flood: str, iterations: int, repeats: int, mg_steps: int) -> None:
-    """``train`` (the command) against ``train()`` in-process on the same episodes."""
+    """``train`` (the command) against ``train()`` in-process on the same episodes, and against
+    MiniGrid's bare step, all measured in each of ``repeats`` interleaved rounds."""
     low = 200
     print(f"# the train command vs train() in-process, {size}x{size} flood {flood}, not pinned; "
-          f"best of {repeats} per figure; marginal = (steps({iterations}) - steps({low})) / "
-          f"(wall({iterations}) - wall({low}))")
+          f"{repeats} interleaved rounds; marginal = (steps({iterations}) - steps({low})) / "
+          f"(wall({iterations}) - wall({low})); MiniGrid measured in every round")
     train_rate(size, flood, 1, True)  # warm the per-map caches and the compiled kernel
-    best: dict = {}
+    walls: dict = {}
     cpu: dict = {}
+    steps: dict = {}
+    mgs: list = []
 
     def inproc(n):
         c0 = time.process_time()
-        steps, wall = train_rate(size, flood, n, True)[1:]
+        st, wall = train_rate(size, flood, n, True)[1:]
         CPU[("in", n)] = time.process_time() - c0
-        return wall, steps
+        return wall, st
 
-    for _ in range(repeats):  # interleaved, so that a burst of load hits all of them alike
+    for r in range(repeats):  # interleaved, so that a burst of load hits all of them alike
         for key, fn, ck in (("cli_low", lambda: cli_run(size, flood, low), (size, flood, low)),
                             ("cli_high", lambda: cli_run(size, flood, iterations),
                              (size, flood, iterations)),
                             ("in_low", lambda: inproc(low), ("in", low)),
                             ("in_high", lambda: inproc(iterations), ("in", iterations))):
-            wall, steps = fn()
-            if key not in best or wall < best[key][0]:
-                best[key] = (wall, steps)
-            cpu[key] = min(cpu.get(key, float("inf")), CPU[ck])
-    mg = minigrid_rate(size, mg_steps)
-    (cl, sl), (ch, sh) = best["cli_low"], best["cli_high"]
-    (il, _), (ih, ish) = best["in_low"], best["in_high"]
-    assert ish == sh, "the command and train() played different episodes"
-    cli_marginal = (sh - sl) / (ch - cl)
-    in_marginal = (sh - sl) / (ih - il)
-    in_whole = sh / ih
-    print(f"train command, {iterations} it, whole wall (start-up, evaluation, writes): {ch:.2f} s, "
-          f"{sh:,} steps, {sh / ch:,.0f} steps/s")
-    print(f"train command, {low} it: {cl:.2f} s; marginal rate {cli_marginal:,.0f} steps/s")
-    print(f"train() in-process, {iterations} it: {ih:.2f} s, {in_whole:,.0f} steps/s; "
-          f"marginal rate {in_marginal:,.0f} steps/s")
-    print(f"command marginal / in-process marginal: {cli_marginal / in_marginal:.1%}; "
-          f"/ in-process whole run: {cli_marginal / in_whole:.1%}")
-    cm = (sh - sl) / (cpu["cli_high"] - cpu["cli_low"])
-    im = (sh - sl) / (cpu["in_high"] - cpu["in_low"])
-    print(f"by CPU time (all threads; less sensitive to the other helpers' load): command "
-          f"{cpu['cli_high']:.2f} s at {iterations} it, {cpu['cli_low']:.2f} s at {low}, marginal "
-          f"{cm:,.0f} steps/CPU-s; in-process {cpu['in_high']:.2f} s / {cpu['in_low']:.2f} s, "
-          f"marginal {im:,.0f} steps/CPU-s; command / in-process: {cm / im:.1%}")
-    if mg:
-        print(f"MiniGrid bare EmptyEnv({size}).step(): {mg:,.0f} steps/s; command marginal / "
-              f"MiniGrid: {cli_marginal / mg:.0f}x; command whole wall / MiniGrid: "
-              f"{sh / ch / mg:.0f}x")
-    else:
-        print("MiniGrid not installed (pip install minigrid): no ratio")
+            wall, st = fn()
+            assert steps.setdefault(key, st) == st, "a run played other episodes than before"
+            walls.setdefault(key, []).append(wall)
+            cpu.setdefault(key, []).append(CPU[ck])
+        mg = minigrid_rate(size, mg_steps)
+        if mg:
+            mgs.append(mg)
+        w = {k: v[-1] for k, v in walls.items()}
+        round_cli = (steps["cli_high"] - steps["cli_low"]) / (w["cli_high"] - w["cli_low"])
+        round_in = (steps["cli_high"] - steps["cli_low"]) / (w["in_high"] - w["in_low"])
+        print(f"round {r + 1}: command marginal {round_cli:,.0f} steps/s, in-process marginal "
+              f"{round_in:,.0f}" + (f", MiniGrid {mg:,.0f} steps/s: {round_cli / mg:.0f}x" if mg
+                                    else ""), flush=True)
+    sl, sh = steps["cli_low"], steps["cli_high"]
+    assert steps["in_high"] == sh and steps["in_low"] == sl, \
+        "the command and train() played different episodes"
+    for label, pick in (("best of the rounds (fastest wall, fastest MiniGrid)", min),
+                        ("median of the rounds", statistics.median)):
+        cl, ch = pick(walls["cli_low"]), pick(walls["cli_high"])
+        il, ih = pick(walls["in_low"]), pick(walls["in_high"])
+        cli_marginal = (sh - sl) / (ch - cl)
+        in_marginal = (sh - sl) / (ih - il)
+        in_whole = sh / ih
+        print(f"## {label}")
+        print(f"train command, {iterations} it, whole wall (start-up, evaluation, writes): "
+              f"{ch:.2f} s, {sh:,} steps, {sh / ch:,.0f} steps/s")
+        print(f"train command, {low} it: {cl:.2f} s; marginal rate {cli_marginal:,.0f} steps/s")
+        print(f"train() in-process, {iterations} it: {ih:.2f} s, {in_whole:,.0f} steps/s; "
+              f"marginal rate {in_marginal:,.0f} steps/s")
+        print(f"command marginal / in-process marginal: {cli_marginal / in_marginal:.1%}; "
+              f"/ in-process whole run: {cli_marginal / in_whole:.1%}")
+        cc = {k: pick(v) for k, v in cpu.items()}
+        cm = (sh - sl) / (cc["cli_high"] - cc["cli_low"])
+        im = (sh - sl) / (cc["in_high"] - cc["in_low"])
+        print(f"by CPU time (all threads; less sensitive to the other helpers' load): command "
+              f"{cc['cli_high']:.2f} s at {iterations} it, {cc['cli_low']:.2f} s at {low}, "
+              f"marginal {cm:,.0f} steps/CPU-s; in-process {cc['in_high']:.2f} s / "
+              f"{cc['in_low']:.2f} s, marginal {im:,.0f} steps/CPU-s; command / in-process: "
+              f"{cm / im:.1%}")
+        if mgs:
+            mg = max(mgs) if pick is min else statistics.median(mgs)
+            print(f"MiniGrid bare EmptyEnv({size}).step(): {mg:,.0f} steps/s; command marginal / "
+                  f"MiniGrid: {cli_marginal / mg:.0f}x; command whole wall / MiniGrid: "
+                  f"{sh / ch / mg:.0f}x")
+        else:
+            print("MiniGrid not installed (pip install minigrid): no ratio")
 
 
 def compile_cost() -> tuple[float, float]:
@@ -183,7 +207,7 @@ def main() -> int:
     ap.add_argument("--cli", nargs=2, metavar=("SIZE", "FLOOD"),
                     help="measure the train command instead (see above)")
     ap.add_argument("--cli-iterations", type=int, default=1000)
-    ap.add_argument("--cli-repeats", type=int, default=3)
+    ap.add_argument("--cli-repeats", type=int, default=5)
     ap.add_argument("--no-python", action="store_true",
                     help="skip the Python-loop column (slow at 256 and above)")
     args = ap.parse_args()
