@@ -567,3 +567,33 @@ def test_the_per_step_helpers_run_without_reference_counting():
                kernel._argmax, kernel._ping_due):
         assert fn.targetoptions.get("_nrt") is False, fn.__name__
     assert kernel._train_episodes.targetoptions.get("_nrt", True), "the episode loop allocates"
+
+
+def test_the_lookup_finds_every_levels_entry_and_the_free_slot_of_a_new_key():
+    """``_lookup_ids`` (which starts every level's table reads together with prefetch hints)
+    against the Python tables it was converted from: each stored key's id at its level, and a
+    free slot (a negative id) for a key not stored."""
+    cfg = TrainConfig(scenario=Scenario(size=32), iterations=10, seed=1)
+    lr = train(cfg, progress=False, kernel=True).learner
+    kt = kernel.KernelTables.from_learner(lr, kernel.key_width(cfg.sensors))
+    nl = lr.n_levels
+    stored = [list(dict.fromkeys(list(lr.tables[2 * lv]) + list(lr.tables[2 * lv + 1])))
+              for lv in range(nl)]
+    first_id = [sum(len(k) for k in stored[:lv]) for lv in range(nl)]  # from_learner's order
+    kb = np.zeros((nl, kt.key_width), np.uint8)
+    klen = np.zeros(nl, np.int64)
+    ids = np.zeros(nl, np.int64)
+    kh = np.zeros(nl, np.uint64)
+    for i in range(0, min(len(k) for k in stored), 7):
+        kb[:] = 0
+        for lv in range(nl):
+            key = stored[lv][i]
+            kb[lv, :len(key)] = np.frombuffer(key, np.uint8)
+            klen[lv] = len(key)
+        kernel._lookup_ids(kt.index, kt.ekeys.view(np.uint64), kt.elen, kt.elev,
+                           kb.view(np.uint64), klen, 0, nl, ids, kh, kt.rows, kt.present)
+        assert ids.tolist() == [first_id[lv] + i for lv in range(nl)]
+    kb[0, 0] ^= 0xFF  # a window no table holds
+    kernel._lookup_ids(kt.index, kt.ekeys.view(np.uint64), kt.elen, kt.elev,
+                       kb.view(np.uint64), klen, 0, nl, ids, kh, kt.rows, kt.present)
+    assert ids[0] < 0 and kt.index[-(ids[0] + 2)] == -1

@@ -32,6 +32,9 @@ a row of ``n_actions`` values and an "in this estimator's table" flag, as the re
 per-level dicts. They grow by doubling (load factor at most 1/2), are converted to and from a
 learner's dicts (lazily: a learner trained here builds its dicts when they are first read), and
 are saved in the same Q-table file format (:func:`.qtable.save_learner` with ``tables=``).
+A lookup is a chain of dependent memory reads (the slot, then the entry's level, length and
+key words, then its values), and at 128x128 most of them miss the caches: :func:`_lookup_ids`
+starts every back-off level's reads together (prefetch hints, :func:`_prefetch`).
 
 Records and inlining: the per-step functions that take the :class:`CellWorlds` record
 (``_step``, ``_stamp_until``, ``_add_home``, ``_recall``) are inlined into the episode loops
@@ -75,6 +78,36 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 if numba is not None:  # before the first njit: edits to core.py etc. recompile (_numba_cache)
     from . import _numba_cache
     _numba_cache.install()
+
+
+if numba is not None:
+    from llvmlite import ir as _ir
+    from numba.core import cgutils as _cgutils, types as _types
+    from numba.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _prefetch(typingctx, arr, flat):
+        """A hint (LLVM's ``prefetch``: read, high locality) that element ``flat`` of the
+        C-contiguous ``arr`` (row-major flat index) will be read soon. Changes no value."""
+        if not isinstance(arr, _types.Array) or arr.layout != "C" or \
+                not isinstance(flat, _types.Integer):
+            return None
+
+        def codegen(context, builder, signature, args):
+            ary = context.make_array(signature.args[0])(context, builder, args[0])
+            i8p = _ir.IntType(8).as_pointer()
+            i32 = _ir.IntType(32)
+            fn = _cgutils.get_or_insert_function(
+                builder.module, _ir.FunctionType(_ir.VoidType(), [i8p, i32, i32, i32]),
+                "llvm.prefetch.p0")
+            ptr = builder.bitcast(builder.gep(ary.data, [args[1]]), i8p)
+            builder.call(fn, [ptr, i32(0), i32(3), i32(1)])
+            return context.get_dummy_value()
+
+        return _types.void(arr, flat), codegen
+else:  # pragma: no cover - exercised only where numba is missing
+    def _prefetch(arr, flat):
+        return None
 
 
 def njit(*args, **kwargs):
@@ -957,13 +990,32 @@ def near_only(kinds) -> bool:
 
 
 @njit(**LEAF)
-def _lookup_ids(index, ekw, elen, elev, kw64, klen, base, nl, ids, kh):
+def _lookup_ids(index, ekw, elen, elev, kw64, klen, base, nl, ids, kh, rows, present):
     """Every level's entry id (or free slot) of the keys in rows ``base ..`` of ``kw64``;
-    ``kh``: their hashes (same rows)."""
+    ``kh``: their hashes (same rows). Each read of the tables waits on the one before (the
+    slot, then the entry's level, length and key, then its values), so the levels' reads are
+    started together: every level's slot first, then every first candidate's entry and values
+    (:func:`_prefetch`: hints only), then the searches."""
+    mask = index.shape[0] - 1
+    for lv in range(nl):
+        row = base + lv
+        kh[row] = _hash(lv, kw64, row, (klen[row] + 7) // 8)
+        _prefetch(index, np.int64(kh[row] & np.uint64(mask)))
+    nt, cap, nA = rows.shape[0], rows.shape[1], rows.shape[2]
+    kw = ekw.shape[1]
+    for lv in range(nl):
+        e = index[np.int64(kh[base + lv] & np.uint64(mask))]
+        if e >= 0:
+            _prefetch(elev, e)
+            _prefetch(elen, e)
+            _prefetch(ekw, e * kw)
+            for x in range(nt):
+                _prefetch(present, x * cap + e)
+                _prefetch(rows, (x * cap + e) * nA)
+                _prefetch(rows, (x * cap + e) * nA + nA - 1)
     for lv in range(nl):
         row = base + lv
         nw = (klen[row] + 7) // 8
-        kh[row] = _hash(lv, kw64, row, nw)
         ids[row] = _find(index, ekw, elen, elev, lv, kw64, row, nw, klen[row], kh[row])
 
 
@@ -1145,7 +1197,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
             _levels_near(kinds, kbuf, klen, b0, n, wet)
         else:
             _levels(kinds, kbuf, klen, b0, n, wet)
-        _lookup_ids(index, ekw, elen, elev, kw64, klen, b0, nl, ids, kh)
+        _lookup_ids(index, ekw, elen, elev, kw64, klen, b0, nl, ids, kh, rows, present)
         while True:
             # act: epsilon-greedy on QA + QB (or Q), ties at random
             if _rand(mt) < eps:
@@ -1171,7 +1223,7 @@ def _train_episodes(cw, ev, pd, rng, tb, lp, lstate, mt, ep_start, out_status):
                 _levels_near(kinds, kbuf, klen, b1, n, wet)
             else:
                 _levels(kinds, kbuf, klen, b1, n, wet)
-            _lookup_ids(index, ekw, elen, elev, kw64, klen, b1, nl, ids, kh)
+            _lookup_ids(index, ekw, elen, elev, kw64, klen, b1, nl, ids, kh, rows, present)
             # update
             if nt == 2:
                 if coin:
@@ -1307,7 +1359,7 @@ def _eval_episodes(cw, ev, tb, lp, memory, shield, mt, out_status, out_ticks, ou
                 _levels_near(kinds, kbuf, klen, 0, n, wet)
             else:
                 _levels(kinds, kbuf, klen, 0, n, wet)
-            _lookup_ids(index, ekw, elen, elev, kw64, klen, 0, nl, ids, kh)
+            _lookup_ids(index, ekw, elen, elev, kw64, klen, 0, nl, ids, kh, rows, present)
             _values(rows, present, nt, ids, 0, nl, q_init, nA, q)
             if shield:
                 ok = _open_moves(kbuf[0], n)
