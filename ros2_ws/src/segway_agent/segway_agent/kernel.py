@@ -106,7 +106,7 @@ if numba is not None:
 
         return _types.void(arr, flat), codegen
 else:  # pragma: no cover - exercised only where numba is missing
-    def _prefetch(arr, flat):
+    def _prefetch(arr, flat):  # type: ignore[misc]  # the intrinsic's stand-in: no hint
         return None
 
 
