@@ -580,6 +580,7 @@ def test_the_lookup_finds_every_levels_entry_and_the_free_slot_of_a_new_key():
     stored = [list(dict.fromkeys(list(lr.tables[2 * lv]) + list(lr.tables[2 * lv + 1])))
               for lv in range(nl)]
     first_id = [sum(len(k) for k in stored[:lv]) for lv in range(nl)]  # from_learner's order
+    assert nl >= 2 and min(len(k) for k in stored) > 0
     kb = np.zeros((nl, kt.key_width), np.uint8)
     klen = np.zeros(nl, np.int64)
     ids = np.zeros(nl, np.int64)

@@ -262,6 +262,9 @@ def test_the_archive_writer_deflates_fast_stores_on_request_and_never_pickles():
             assert set(got.files) == {"a", "b"}
             assert all(np.array_equal(got[k], v) and got[k].dtype == v.dtype
                        for k, v in arrays.items())
+    stored = io.BytesIO()
+    np.savez(stored, **arrays)
+    assert npz_bytes(arrays, False) == stored.getvalue()  # what numpy writes, member for member
     # zlib's fastest level, not savez_compressed's default (6): a smaller file would mean 6
     deflated = zipfile.ZipFile(io.BytesIO(npz_bytes(arrays))).getinfo("a.npy").compress_size
     buf = io.BytesIO()

@@ -97,9 +97,11 @@ if numba is not None:
             ary = context.make_array(signature.args[0])(context, builder, args[0])
             i8p = _ir.IntType(8).as_pointer()
             i32 = _ir.IntType(32)
+            # the intrinsic's name carries its pointer type: "ptr" (opaque pointers, newer
+            # llvmlite) or "i8*" (typed pointers, older llvmlite)
+            name = "llvm.prefetch.p0" if str(i8p) == "ptr" else "llvm.prefetch.p0i8"
             fn = _cgutils.get_or_insert_function(
-                builder.module, _ir.FunctionType(_ir.VoidType(), [i8p, i32, i32, i32]),
-                "llvm.prefetch.p0")
+                builder.module, _ir.FunctionType(_ir.VoidType(), [i8p, i32, i32, i32]), name)
             ptr = builder.bitcast(builder.gep(ary.data, [args[1]]), i8p)
             builder.call(fn, [ptr, i32(0), i32(3), i32(1)])
             return context.get_dummy_value()
@@ -121,7 +123,7 @@ def njit(*args, **kwargs):
 # numba's runtime (NRT), so passing it arrays and slicing them costs no reference counting
 # (numba's own option, as in its issue #2350's benchmark). An allocation inside one would be a
 # compile error, not a leak.
-LEAF = {"cache": True, "_nrt": False}
+_LEAF = {"cache": True, "_nrt": False}
 _EMPTY = -1
 # what a back-off level's key is (hazard_sim.core.level_key)
 LEVEL_NEAR, LEVEL_LAYOUT, LEVEL_ROUTE, LEVEL_PLAN, LEVEL_HEADING, LEVEL_HOME, LEVEL_COMPASS = (
@@ -683,7 +685,7 @@ def level_kinds(backoff: str) -> np.ndarray:
 
 
 # --- the episode ------------------------------------------------------------------------------
-@njit(**LEAF)
+@njit(**_LEAF)
 def _ping_due(sp, counts, onset, limit):
     """Move the stamping cursor ``sp`` (as in :func:`_stamp_until`) past the ticks born at
     ``<= limit`` that bore no ping; whether a ping born at ``<= limit`` is left to stamp. The
@@ -782,7 +784,7 @@ _observation_key = njit(cache=True, inline="always")(core.observation_key)
 _station_codes = njit(cache=True, inline="always")(core.station_codes)
 
 
-@njit(**LEAF)
+@njit(**_LEAF)
 def _make_key(kb, row, svec, static, field, sonar, first, tick, i, x, y, w, W, n, half,
               use_station, kk, forecast, wet):
     """The observation key (``HazardWorld.key``: :func:`hazard_sim.core.observation_key`)
@@ -960,7 +962,7 @@ def _level_key(kind, src, n, out, wet, hoff):
 # A numba function increments and decrements (an atomic instruction and a call each) the
 # reference count of every array argument it is passed and of every view it makes. These
 # leaves, and _make_key and _ping_due, allocate nothing and keep no array beyond the call, so
-# they are compiled without numba's runtime (``_nrt=False``, see LEAF): their reference-count
+# they are compiled without numba's runtime (``_nrt=False``, see _LEAF): their reference-count
 # operations are no-ops. A gdb count on 128x128 E: 27.4 of those calls per training step
 # before, 1.1 after (the rest are _train_episodes' own, once per episode).
 
@@ -974,7 +976,7 @@ def _levels(kinds, kb, klen, base, n, wet):
                                      klen[base] - 2)
 
 
-@njit(**LEAF)
+@njit(**_LEAF)
 def _levels_near(kinds, kb, klen, base, n, wet):
     """:func:`_levels` for keys whose levels are all ``near`` or ``layout`` (they read only the
     window and the water directions)."""
@@ -989,7 +991,7 @@ def near_only(kinds) -> bool:
     return all(int(k) in (LEVEL_NEAR, LEVEL_LAYOUT) for k in kinds)
 
 
-@njit(**LEAF)
+@njit(**_LEAF)
 def _lookup_ids(index, ekw, elen, elev, kw64, klen, base, nl, ids, kh, rows, present):
     """Every level's entry id (or free slot) of the keys in rows ``base ..`` of ``kw64``;
     ``kh``: their hashes (same rows). Each read of the tables waits on the one before (the
@@ -1035,7 +1037,7 @@ def _value(rows, x, e, a, q_init):
     return q_init if e < 0 else rows[x, e, a]
 
 
-@njit(**LEAF)
+@njit(**_LEAF)
 def _argmax(q, nA, mt):
     """Index of the largest ``q[:nA]``, ties at random (``best[int(random() * len(best))]``)."""
     m = q[0]
@@ -1060,7 +1062,7 @@ def _argmax(q, nA, mt):
     return first  # pragma: no cover
 
 
-@njit(**LEAF)
+@njit(**_LEAF)
 def _values(rows, present, nt, ids, base, nl, q_init, nA, q):
     """The policy's values (Double-Q: ``QA + QB``) into ``q``, for the entries
     ``ids[base : base + nl]``."""
