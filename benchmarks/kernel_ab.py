@@ -13,8 +13,10 @@ number of learner updates), or it stops.
     .venv/bin/python benchmarks/kernel_ab.py --a 913eda6 --b HEAD [--size 128 --flood E
         --iterations 1000 --rounds 24]
 
-``--a`` / ``--b``: a git revision of this repository, or a path to a ``kernel.py``. The first
-turn of each worker (compiling its kernel, about a minute) is not timed.
+``--a`` / ``--b``: a git revision of this repository, or a path to a ``kernel.py``; only that
+file differs between the two (every other file of the package, and ``hazard_sim``, is the
+working tree's). The first turn of each worker (compiling its kernel, about a minute) is not
+timed.
 """
 
 from __future__ import annotations
@@ -75,13 +77,14 @@ def main() -> int:
     if args.rounds < 2:
         ap.error(f"--rounds {args.rounds}: need at least 2")
     core = args.core if args.core is not None else max(os.sched_getaffinity(0))
+    sources = {"A": kernel_source(args.a), "B": kernel_source(args.b)}  # both, before any worker
     tmp = Path(tempfile.mkdtemp(prefix="kernel-ab-"))
     procs = {}
     try:
-        for name, spec in (("A", args.a), ("B", args.b)):
+        for name in ("A", "B"):
             pkg = tmp / name / "segway_agent"
             shutil.copytree(PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-            (pkg / "kernel.py").write_text(kernel_source(spec))
+            (pkg / "kernel.py").write_text(sources[name])
             env = dict(os.environ, PYTHONPATH=f"{tmp / name}{os.pathsep}"
                        f"{os.environ.get('PYTHONPATH', '')}", NUMBA_CACHE_DIR=str(tmp / f"cache-{name}"))
             procs[name] = subprocess.Popen(
@@ -101,7 +104,11 @@ def main() -> int:
             for name in (("A", "B") if r % 2 == 0 else ("B", "A")):
                 procs[name].stdin.write("go\n")
                 procs[name].stdin.flush()
-                n, rate = procs[name].stdout.readline().split()
+                reply = procs[name].stdout.readline().split()
+                if len(reply) != 2:
+                    raise SystemExit(f"kernel_ab: worker {name} stopped (exit code "
+                                     f"{procs[name].poll()})")
+                n, rate = reply
                 updates.add(int(n))
                 got[name] = float(rate)
                 rates[name].append(got[name])

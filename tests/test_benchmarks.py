@@ -37,9 +37,10 @@ def test_ros_graph_as_three_processes_prints_its_rate():
 def test_kernel_ab_refuses_what_it_cannot_compare(tmp_path):
     """kernel_ab.py (the paired A/B of two kernel versions docs/speed.md quotes) names a
     revision that does not exist, and too few pairs for quartiles, before starting a worker."""
-    r = subprocess.run([sys.executable, str(BENCH / "kernel_ab.py"), "--a", "no-such-revision",
-                        "--b", "HEAD"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    assert r.returncode != 0 and "'no-such-revision' is neither a file nor a revision" in r.stderr
+    for a, b in (("no-such-revision", "HEAD"), ("HEAD", "no-such-revision")):
+        r = subprocess.run([sys.executable, str(BENCH / "kernel_ab.py"), "--a", a, "--b", b],
+                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
+        assert r.returncode != 0 and "'no-such-revision' is neither a file nor a revision" in r.stderr
     r = subprocess.run([sys.executable, str(BENCH / "kernel_ab.py"), "--a", "HEAD", "--b", "HEAD",
                         "--rounds", "1"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert r.returncode == 2 and "--rounds 1: need at least 2" in r.stderr
