@@ -25,11 +25,12 @@ evaluation) and is compared with ``train()`` in-process, without an output folde
 same iterations (whole run and marginal), and with MiniGrid's bare step at that size. The four
 runs and MiniGrid are measured in each of ``--cli-repeats`` interleaved rounds (so that a burst of
 the host's load hits them alike); each round's figures are printed, then two summaries: the best
-of the rounds (each run's fastest wall, MiniGrid's fastest rate: the strictest ratio) and the
-median of the rounds.
+of the rounds (each run's fastest wall and MiniGrid's fastest rate; the marginal of two fastest
+walls from different rounds is the noisiest figure, and can exceed what is possible) and the
+median of the rounds (the figure to quote).
 
     .venv/bin/python benchmarks/training_speed.py [--iterations 100] [--full-profile]
-    .venv/bin/python benchmarks/training_speed.py --cli 128 E [--cli-repeats 5]
+    .venv/bin/python benchmarks/training_speed.py --cli 128 E [--cli-repeats 9]
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ def main() -> int:
     ap.add_argument("--cli", nargs=2, metavar=("SIZE", "FLOOD"),
                     help="measure the train command instead (see above)")
     ap.add_argument("--cli-iterations", type=int, default=1000)
-    ap.add_argument("--cli-repeats", type=int, default=5)
+    ap.add_argument("--cli-repeats", type=int, default=9)
     ap.add_argument("--no-python", action="store_true",
                     help="skip the Python-loop column (slow at 256 and above)")
     args = ap.parse_args()
