@@ -38,8 +38,10 @@ def test_kernel_ab_refuses_what_it_cannot_compare(tmp_path):
     """kernel_ab.py (the paired A/B of two kernel versions docs/speed.md quotes) names a
     revision that does not exist, and too few pairs for quartiles, before starting a worker."""
     for a, b in (("no-such-revision", "HEAD"), ("HEAD", "no-such-revision")):
+        # a hang guard, not a speed check: refusing takes well under a second, while a worker
+        # started first (as before 8dc8924) compiles for about a minute before it can be stopped
         r = subprocess.run([sys.executable, str(BENCH / "kernel_ab.py"), "--a", a, "--b", b],
-                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
+                           capture_output=True, text=True, timeout=30, cwd=tmp_path)
         assert r.returncode != 0 and "'no-such-revision' is neither a file nor a revision" in r.stderr
     r = subprocess.run([sys.executable, str(BENCH / "kernel_ab.py"), "--a", "HEAD", "--b", "HEAD",
                         "--rounds", "1"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
