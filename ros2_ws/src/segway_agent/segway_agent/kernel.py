@@ -964,7 +964,7 @@ def _level_key(kind, src, n, out, wet, hoff):
 # leaves, and _make_key and _ping_due, allocate nothing and keep no array beyond the call, so
 # they are compiled without numba's runtime (``_nrt=False``, see _LEAF): their reference-count
 # operations are no-ops. A gdb count on 128x128 E: 27.4 of those calls per training step
-# before, 1.1 after (the rest are _train_episodes' own, once per episode).
+# before, 1.1 after (the rest are _train_episodes' own).
 
 
 @njit(cache=True)
