@@ -52,6 +52,7 @@ from .schemas import MAX_ACTIONS, MAX_STATES, LearnerDoc, load_qtable_meta
 FORMAT = "hazard-relocation-qtable"
 VERSION = 1
 OBSERVATION_ENCODING = "hazard_sim.key/v1"  # window codes + sonar + station, see HazardWorld.key
+DEFLATE_LEVEL = 1  # zlib's fastest: a 128x128 run's 34 MB of members deflate in 0.34 s, not 0.71
 
 
 def observation_meta(sensors: SensorConfig) -> dict:
@@ -115,9 +116,6 @@ def _save(learner, path, observation, training, tables, compress: bool = True,
     }
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), np.uint8)
     return atomic_write_bytes(path, npz_bytes(arrays, compress))
-
-
-DEFLATE_LEVEL = 1  # zlib's fastest: a 128x128 run's 34 MB of members deflate in 0.34 s, not 0.71
 
 
 def npz_bytes(arrays: dict, compress: bool = True) -> bytes:
