@@ -222,7 +222,17 @@ def test_separate_processes_switch_phases_end_and_exit_cleanly_on_sigint(ctx):
         assert spin_until(ex, lambda: phase_seen(AgentPhase.INSURANCE), timeout=20)
         assert spin_until(ex, lambda: phase_seen(AgentPhase.SUCCEEDED) or phase_seen(AgentPhase.FAILED),
                           timeout=60)
-        assert probe.got["outcome"][-1].status in (EpisodeOutcome.SUCCEEDED, EpisodeOutcome.FAILED)
+        # The agent ends on the world's outcome, but the probe hears the world and the agent on
+        # separate DDS paths: the agent's phase may reach it before the world's outcome does
+        # (CI saw only the tick-0 RUNNING outcome at this point once). So wait for the outcome.
+        ends = (EpisodeOutcome.SUCCEEDED, EpisodeOutcome.FAILED)
+
+        def ended():
+            return bool(probe.got.get("outcome")) and probe.got["outcome"][-1].status in ends
+        assert spin_until(ex, ended, timeout=10), [(m.tick, m.status) for m in probe.got.get("outcome", [])]
+        end = AgentPhase.SUCCEEDED if probe.got["outcome"][-1].status == EpisodeOutcome.SUCCEEDED \
+            else AgentPhase.FAILED
+        assert phase_seen(end), [m.phase for m in probe.got["phase"]]
     finally:
         ex.remove_node(probe)
         probe.destroy_node()
