@@ -7,8 +7,9 @@ Per map size (sparse benchmark maps, the scenario's defaults otherwise), printed
   (zone distances for the progress reward, the sonar table, the move table);
 * ``train``: steps/s of ``train()`` in-process on the compiled kernel, 10 maps, flood
   ``--flood`` (``--iterations`` iterations; world set-up included), and, with ``--many-maps``,
-  the same number of episodes spread over that many maps (per-map set-up included), against
-  ten;
+  the same number of episodes on ten maps, on those ten repeated to that many worlds (the same
+  states, more map data) and on that many maps (per-map set-up paid before and reported apart),
+  with the table entries each ends with;
 * ``eval``: the trained greedy policy on the kernel (episodes/s) and the A* baselines ``a*``
   (forecast) and ``a*-now`` (replanning) on ``--astar-pairs`` pairs of 2 maps under flood
   ``--astar-flood`` (per-map caches warm): steps/s and success rate with whole episodes
@@ -22,6 +23,8 @@ The machine may be shared: figures are noisy; compare the ratios measured in the
 
     .venv/bin/python benchmarks/city_scale.py [--sizes 32 64 128 256 512 1024] [--many-maps 100]
     .venv/bin/python benchmarks/city_scale.py --sizes 128 256 --astar-only --repeats 3
+    .venv/bin/python benchmarks/city_scale.py --sizes 32 64 128 256 --many-maps 100 \
+        --many-maps-only --iterations 200 --repeats 3 --flood A
 """
 
 from __future__ import annotations
@@ -73,14 +76,18 @@ def train_rate(cfg: TrainConfig):
     return res, res.learner.updates / (time.perf_counter() - t0)
 
 
-def many_maps_rate(cfg: TrainConfig, n_maps: int, episodes: int) -> tuple[float, float]:
-    """Steps/s of kernel training on ``n_maps`` sparse maps of the size (generated here,
-    indices 0..n-1 of the benchmark's seeding), ``episodes`` episodes, and the set-up [s]
-    (maps, worlds, the kernel's packed arrays) paid once before them."""
+def many_maps_rate(cfg: TrainConfig, maps, episodes: int) -> tuple[float, float, int]:
+    """Steps/s of kernel training on sparse maps of the size (generated here, by index in the
+    benchmark's seeding): ``maps`` distinct maps (indices 0..maps-1) or a list of indices (a
+    repeated index is another world of the same map), ``episodes`` episodes over them in turn;
+    also the set-up [s] (maps, worlds, the kernel's packed arrays) paid once before them, and
+    the learner's table entries at the end."""
     from segway_agent.kernel import TrainSession
+    idx = list(range(maps)) if isinstance(maps, int) else list(maps)
+    n_maps = len(idx)
     t0 = time.perf_counter()
     sc = cfg.scenario
-    bms = [generator._benchmark_map(sc.size, "sparse", i) for i in range(n_maps)]
+    bms = [generator._benchmark_map(sc.size, "sparse", i) for i in idx]
     worlds = [HazardWorld(bm.map, build.flood_config(sc), build.sensor_config(sc), build.reward_config(sc),
                           sc.steps_limit) for bm in bms]
     learner = make_learner(cfg.learner, 8, cfg.learner_config, seed=0,
@@ -103,7 +110,24 @@ def many_maps_rate(cfg: TrainConfig, n_maps: int, episodes: int) -> tuple[float,
                 draws.append(session.wa.draw(m, rng))
             session.run(chunk, starts, draws)
     steps = session.lstate[3]
-    return steps / (time.perf_counter() - t1), setup
+    return steps / (time.perf_counter() - t1), setup, int(session.tables.n)
+
+
+def many_maps(size: int, cfg: TrainConfig, n: int, episodes: int, repeats: int) -> None:
+    """Print the same ``episodes`` trained on 10 maps, on those 10 repeated to ``n`` worlds
+    (the same states, ``n / 10`` times the map data), and on ``n`` distinct maps: the medians
+    of ``repeats`` interleaved runs, and the table entries each run ends with."""
+    kinds = {"10 maps": 10, f"the 10 repeated to {n} worlds": [i % 10 for i in range(n)],
+             f"{n} maps": n}
+    runs: dict = {k: [] for k in kinds}
+    for _ in range(repeats):  # interleaved: a burst of load hits every kind alike
+        for k, maps in kinds.items():
+            runs[k].append(many_maps_rate(cfg, maps, episodes))
+    med = {k: statistics.median(r[0] for r in rs) for k, rs in runs.items()}
+    base = med["10 maps"]
+    parts = [f"{k} {med[k]:,.0f} steps/s ({med[k] / base:.0%}; {runs[k][-1][2]:,} entries, "
+             f"set-up {runs[k][-1][1]:.2f} s before)" for k in kinds]
+    print(f"[{size}] {episodes} episodes, median of {repeats}: " + "; ".join(parts), flush=True)
 
 
 ASTAR_MODES = {"episodes": "compiled episodes", "planner": "compiled planner, Python loop",
@@ -136,12 +160,7 @@ def train_and_evaluate(size: int, cfg: TrainConfig, args, mg) -> None:
     print(f"[{size}] train (kernel, 10 maps, {args.iterations} it, "
           f"{res.learner.updates:,} steps): {rate:,.0f} steps/s{ratio}", flush=True)
     if args.many_maps and size <= args.many_maps_up_to:
-        episodes = 10 * args.iterations
-        r10, s10 = many_maps_rate(cfg, 10, episodes)
-        rn, sn = many_maps_rate(cfg, args.many_maps, episodes)
-        print(f"[{size}] {episodes} episodes on 10 maps: {r10:,.0f} steps/s (set-up "
-              f"{s10:.2f} s before); on {args.many_maps} maps: {rn:,.0f} steps/s (set-up "
-              f"{sn:.2f} s before): {rn / r10:.0%} of the ten-map rate", flush=True)
+        many_maps(size, cfg, args.many_maps, 10 * args.iterations, args.repeats)
     t0 = time.perf_counter()
     ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, pairs=100)
     dt = time.perf_counter() - t0
@@ -158,6 +177,8 @@ def main() -> int:
     ap.add_argument("--many-maps", type=int, default=0,
                     help="also train on this many maps, the same episodes as on ten")
     ap.add_argument("--many-maps-up-to", type=int, default=256)
+    ap.add_argument("--many-maps-only", action="store_true",
+                    help="only the --many-maps runs (10 x --iterations episodes, flood --flood)")
     ap.add_argument("--astar-pairs", type=int, default=100,
                     help="standard pairs per map, 2 maps, at 128 and below; fewer above "
                          "(x 128 / size, at least 5)")
@@ -169,9 +190,11 @@ def main() -> int:
     ap.add_argument("--astar-only", action="store_true",
                     help="only the maps' costs and the A* runs (no training, no greedy evaluation)")
     ap.add_argument("--repeats", type=int, default=1,
-                    help="A* runs: time each mode this many times, interleaved, and print the "
-                         "median")
+                    help="A* and --many-maps runs: time each mode this many times, "
+                         "interleaved, and print the median")
     args = ap.parse_args()
+    if 0 < args.many_maps < 10:
+        ap.error(f"--many-maps is compared with ten maps: give 10 or more, not {args.many_maps}")
     if kernel.numba is None:
         print("numba is not installed", file=sys.stderr)
         return 1
@@ -189,6 +212,10 @@ def main() -> int:
         print(f"[{size}] maps: generate {gen:.3f} s/map, build the world {build:.3f} s/map",
               flush=True)
         cfg = config(size, args.flood, args.iterations)
+        if args.many_maps_only:
+            if args.many_maps and size <= args.many_maps_up_to:
+                many_maps(size, cfg, args.many_maps, 10 * args.iterations, args.repeats)
+            continue
         if not args.astar_only:
             train_and_evaluate(size, cfg, args, mg)
         asc = cfg.scenario.with_(flood_type=args.astar_flood)

@@ -1,5 +1,6 @@
 """The benchmark scripts run (they print figures; nothing here checks a speed)."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +21,24 @@ def test_city_scale_runs_and_checks_the_three_astar_modes_agree():
     for name in ("a*", "a*-now"):
         assert f"[16] evaluate {name}, flood A, 6 episodes" in r.stdout, r.stdout
     assert r.stdout.count("in every mode (same outcomes)") == 2, r.stdout
+
+
+def test_city_scale_many_maps_separates_the_map_data_from_the_learning():
+    """The many-maps rows docs/speed.md quotes: the ten maps repeated to more worlds must play
+    the same episodes as the ten (the same table entries), so the only difference is the map
+    data (distinct maps give the learner other states: over 2000 episodes, more of them)."""
+    r = subprocess.run([sys.executable, str(BENCH / "city_scale.py"), "--sizes", "16",
+                        "--many-maps", "20", "--many-maps-only", "--iterations", "3",
+                        "--flood", "A", "--minigrid-steps", "50"],
+                       capture_output=True, text=True, timeout=600, cwd=BENCH)
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    found = dict(re.findall(r"(10 maps|repeated to 20 worlds|; 20 maps) [\d,]+ steps/s \(\d+%; ([\d,]+) entries",
+                            r.stdout))
+    assert len(found) == 3, r.stdout
+    assert found["10 maps"] == found["repeated to 20 worlds"], r.stdout
+    bad = subprocess.run([sys.executable, str(BENCH / "city_scale.py"), "--many-maps", "5"],
+                         capture_output=True, text=True, timeout=60, cwd=BENCH)
+    assert bad.returncode == 2 and "--many-maps" in bad.stderr and "not 5" in bad.stderr, bad.stderr
 
 
 def test_ros_graph_as_three_processes_prints_its_rate():
