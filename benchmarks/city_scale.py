@@ -193,8 +193,8 @@ def main() -> int:
                     help="A* and --many-maps runs: time each mode this many times, "
                          "interleaved, and print the median")
     args = ap.parse_args()
-    if 0 < args.many_maps < 10:
-        ap.error(f"--many-maps is compared with ten maps: give 10 or more, not {args.many_maps}")
+    if 0 < args.many_maps <= 10:
+        ap.error(f"--many-maps is compared with ten maps: give more than 10, not {args.many_maps}")
     if kernel.numba is None:
         print("numba is not installed", file=sys.stderr)
         return 1

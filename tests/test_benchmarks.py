@@ -36,9 +36,10 @@ def test_city_scale_many_maps_separates_the_map_data_from_the_learning():
                             r.stdout))
     assert len(found) == 3, r.stdout
     assert found["10 maps"] == found["repeated to 20 worlds"], r.stdout
-    bad = subprocess.run([sys.executable, str(BENCH / "city_scale.py"), "--many-maps", "5"],
-                         capture_output=True, text=True, timeout=60, cwd=BENCH)
-    assert bad.returncode == 2 and "--many-maps" in bad.stderr and "not 5" in bad.stderr, bad.stderr
+    for n in ("5", "10"):  # ten would be compared with itself
+        bad = subprocess.run([sys.executable, str(BENCH / "city_scale.py"), "--many-maps", n],
+                             capture_output=True, text=True, timeout=60, cwd=BENCH)
+        assert bad.returncode == 2 and "--many-maps" in bad.stderr and f"not {n}" in bad.stderr, bad.stderr
 
 
 def test_ros_graph_as_three_processes_prints_its_rate():
