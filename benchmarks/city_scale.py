@@ -130,6 +130,12 @@ def many_maps(size: int, cfg: TrainConfig, n: int, episodes: int, repeats: int) 
     print(f"[{size}] {episodes} episodes, median of {repeats}: " + "; ".join(parts), flush=True)
 
 
+def many_maps_rows(size: int, cfg: TrainConfig, args) -> None:
+    """:func:`many_maps` for ``size``, if ``--many-maps`` asks for it at that size."""
+    if args.many_maps and size <= args.many_maps_up_to:
+        many_maps(size, cfg, args.many_maps, 10 * args.iterations, args.repeats)
+
+
 ASTAR_MODES = {"episodes": "compiled episodes", "planner": "compiled planner, Python loop",
                "reference": "Python reference"}
 
@@ -159,8 +165,7 @@ def train_and_evaluate(size: int, cfg: TrainConfig, args, mg) -> None:
     ratio = f" = {rate / mg:.0f}x MiniGrid" if mg else ""
     print(f"[{size}] train (kernel, 10 maps, {args.iterations} it, "
           f"{res.learner.updates:,} steps): {rate:,.0f} steps/s{ratio}", flush=True)
-    if args.many_maps and size <= args.many_maps_up_to:
-        many_maps(size, cfg, args.many_maps, 10 * args.iterations, args.repeats)
+    many_maps_rows(size, cfg, args)
     t0 = time.perf_counter()
     ev = evaluate(lambda: LearnedPolicy(res.learner), cfg.scenario, pairs=100)
     dt = time.perf_counter() - t0
@@ -213,8 +218,7 @@ def main() -> int:
               flush=True)
         cfg = config(size, args.flood, args.iterations)
         if args.many_maps_only:
-            if args.many_maps and size <= args.many_maps_up_to:
-                many_maps(size, cfg, args.many_maps, 10 * args.iterations, args.repeats)
+            many_maps_rows(size, cfg, args)
             continue
         if not args.astar_only:
             train_and_evaluate(size, cfg, args, mg)
